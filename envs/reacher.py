@@ -1,0 +1,100 @@
+"""Sparse-goal Reacher in MJX: Gymnasium's Reacher-v5 with the report's goal wrapper."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax.envs.base import State
+from mujoco import mjx
+
+from envs.base import GoalEnv
+
+MODEL_PATH = Path(__file__).parent / "assets" / "reacher.xml"
+
+
+class Reacher(GoalEnv):
+    """Two-link arm whose fingertip must reach a target on a disc of radius 0.2.
+
+    Observation (10, as Gymnasium's v5): cos q, sin q, target xy, dq,
+    fingertip - target. Desired goal = target xy; achieved goal = fingertip xy.
+    One env step is `frame_skip` = 2 MuJoCo steps of 0.01 s with RK4.
+    """
+
+    goal_size = 2
+    episode_length = 50
+    default_threshold = 0.015
+    frame_skip = 2
+    target_radius = 0.2
+
+    def __init__(self, reward_type: str = "sparse", threshold: float | None = None):
+        super().__init__(reward_type, threshold)
+        self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+        self.model = mjx.put_model(self.mj_model)
+        self._fingertip = self.mj_model.body("fingertip").id
+
+    @property
+    def observation_size(self) -> int:
+        return 10
+
+    @property
+    def action_size(self) -> int:
+        return 2
+
+    def reset(self, rng: jax.Array) -> State:
+        arm_key, target_key, vel_key = jax.random.split(rng, 3)
+        arm = jax.random.uniform(arm_key, (2,), minval=-0.1, maxval=0.1)
+        qvel = jnp.concatenate(
+            [jax.random.uniform(vel_key, (2,), minval=-0.005, maxval=0.005), jnp.zeros(2)]
+        )
+        qpos = jnp.concatenate([arm, self._sample_target(target_key)])
+        return self.reset_to(qpos, qvel)
+
+    def _sample_target(self, rng: jax.Array) -> jax.Array:
+        # Uniform on the disc. Gymnasium redraws from the square until the norm is
+        # below the radius; polar sampling with sqrt(u) has the same law, no loop.
+        radius_key, angle_key = jax.random.split(rng)
+        radius = self.target_radius * jnp.sqrt(jax.random.uniform(radius_key))
+        angle = jax.random.uniform(angle_key, minval=-jnp.pi, maxval=jnp.pi)
+        return radius * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
+
+    def reset_to(self, qpos: jax.Array, qvel: jax.Array) -> State:
+        """The state right after a reset with these joint positions and velocities."""
+        data = mjx.make_data(self.model).replace(qpos=qpos, qvel=qvel)
+        data = mjx.forward(self.model, data)
+        obs = self._observation(data)
+        zero = jnp.zeros((), qpos.dtype)
+        return State(data, obs, self.reward(self.achieved_goal(obs), self.desired_goal(obs)), zero, {})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        data = state.pipeline_state.replace(ctrl=action)
+        for _ in range(self.frame_skip):  # unrolled: no loop overhead on the device
+            data = mjx.step(self.model, data)
+        obs = self._observation(data)
+        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        return state.replace(pipeline_state=data, obs=obs, reward=reward)
+
+    def _observation(self, data: mjx.Data) -> jax.Array:
+        qpos, qvel = data.qpos, data.qvel
+        fingertip = data.xpos[self._fingertip, :2]
+        return jnp.concatenate(
+            [jnp.cos(qpos[:2]), jnp.sin(qpos[:2]), qpos[2:], qvel[:2], fingertip - qpos[2:]]
+        )
+
+    def fingertip(self, state: State) -> jax.Array:
+        return state.pipeline_state.xpos[self._fingertip, :2]
+
+    def desired_goal(self, obs: jax.Array) -> jax.Array:
+        return obs[..., 4:6]
+
+    def achieved_goal(self, obs: jax.Array) -> jax.Array:
+        return obs[..., 4:6] + obs[..., 8:10]
+
+    def replace_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
+        # Listing 2 of the report: the target entries and the fingertip-target vector.
+        fingertip = self.achieved_goal(obs)
+        return jnp.concatenate(
+            [obs[..., :4], goal, obs[..., 6:8], fingertip - goal], axis=-1
+        )

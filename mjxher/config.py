@@ -1,0 +1,153 @@
+"""Run settings, split into what is compiled in and what is traced per run.
+
+Static (a new value compiles a new program): env, reward type, network sizes,
+buffer capacity, protocol sizes, relabel mode, learned alpha, and in `insert`
+mode the strategy and `k` (they set how many copies are stored).
+Traced (`HParams`, may differ between vmapped runs of one program): learning
+rate, gamma, tau, alpha, the success threshold, and in `sample` mode the
+strategy and `k`; the seed enters as the PRNG key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Literal
+
+import flax.struct
+import jax.numpy as jnp
+
+from envs import ENV_NAMES, make_env
+from mjxher import her
+
+
+class ConfigError(ValueError):
+    """A setting that cannot work; the message names it and what would."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """SAC+HER on a sparse MJX reaching task; defaults are the report's (Table I, section V)."""
+
+    env: str = "reacher"
+    """Task: reacher (Gymnasium Reacher-v5 as MJX) or panda-reach."""
+    reward: Literal["sparse", "dense"] = "sparse"
+    """Reward: sparse 0/-1 within the threshold, or dense -distance."""
+    threshold: float | None = None
+    """Success threshold delta in metres (default: the env's, 0.015 reacher, 0.05 panda)."""
+    strategy: str = "future"
+    """Goal strategy: none, final, kfinal, future, episode or random."""
+    k: int = 4
+    """Hindsight goals per real transition (relabel probability 1 - 1/(1+k) at sample time)."""
+    relabel: Literal["sample", "insert"] = "sample"
+    """When to relabel: when sampling (HER paper) or when storing k copies (the report)."""
+    epochs: int = 40
+    """Epochs; after each, the success rate is measured."""
+    cycles: int = 50
+    """Cycles per epoch."""
+    episodes: int = 16
+    """Episodes collected per cycle, as one batched rollout."""
+    steps: int = 50
+    """Steps per episode."""
+    updates: int = 40
+    """SAC gradient steps per cycle, fused in one scan."""
+    batch_size: int = 256
+    """Transitions per gradient step."""
+    eval_episodes: int = 500
+    """Deterministic evaluation episodes after each epoch, run in parallel."""
+    buffer_capacity: int = 1_000_000
+    """Replay buffer capacity in transitions (relabelled copies count in insert mode)."""
+    hidden_sizes: tuple[int, ...] = (256, 256, 256)
+    """Hidden ReLU layer widths of the actor and of each critic."""
+    learning_rate: float = 3e-4
+    """Adam learning rate of actor, critics and alpha."""
+    gamma: float = 0.99
+    """Discount factor."""
+    tau: float = 0.005
+    """Polyak averaging factor of the target critics."""
+    alpha: float = 0.05
+    """Entropy coefficient (the initial value when it is learned)."""
+    learn_alpha: bool = False
+    """Learn alpha towards the target entropy instead of keeping it fixed."""
+    target_entropy: float | None = None
+    """Target entropy for a learned alpha (default: -action size)."""
+    seed: int = 0
+    """Random seed: network init, env resets, exploration and sampling."""
+    out_dir: Path = Path("runs")
+    """Directory under which the run directory is made."""
+    run_name: str | None = None
+    """Run directory name (default: env-strategy-k-seed and a timestamp)."""
+
+    def validate(self) -> None:
+        """Raise `ConfigError` for any setting that cannot work, before anything compiles."""
+        if self.env not in ENV_NAMES:
+            raise ConfigError(f"--env {self.env!r} is unknown; choose one of {', '.join(ENV_NAMES)}")
+        if self.strategy not in her.STRATEGIES:
+            raise ConfigError(
+                f"--strategy {self.strategy!r} is unknown; choose one of {', '.join(her.STRATEGIES)}"
+            )
+        if self.k < 0:
+            raise ConfigError(f"--k must be >= 0, got {self.k}")
+        if self.threshold is not None and not self.threshold > 0:
+            raise ConfigError(f"--threshold must be > 0, got {self.threshold}")
+        for name in ("epochs", "cycles", "episodes", "steps", "updates", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.eval_episodes < 1:
+            raise ConfigError(f"--eval-episodes must be >= 1, got {self.eval_episodes}")
+        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
+            raise ConfigError(f"--hidden-sizes must be positive widths, got {self.hidden_sizes}")
+        for name, low, high in (("gamma", 0, 1), ("tau", 0, 1)):
+            if not low < getattr(self, name) <= high:
+                raise ConfigError(f"--{name} must be in ({low}, {high}], got {getattr(self, name)}")
+        if not self.learning_rate > 0:
+            raise ConfigError(f"--learning-rate must be > 0, got {self.learning_rate}")
+        if not self.alpha > 0:
+            raise ConfigError(f"--alpha must be > 0, got {self.alpha}")
+        per_episode = self.steps * (1 + self.copies)
+        if self.buffer_capacity < per_episode * self.episodes:
+            raise ConfigError(
+                f"--buffer-capacity {self.buffer_capacity} cannot hold one cycle's "
+                f"{self.episodes} episodes of {per_episode} transitions"
+            )
+        if self.batch_size > self.buffer_capacity:
+            raise ConfigError(
+                f"--batch-size {self.batch_size} is larger than the buffer "
+                f"({self.buffer_capacity} transitions)"
+            )
+
+    @property
+    def copies(self) -> int:
+        """Relabelled copies stored per transition (0 unless relabelling at insertion)."""
+        return her.insert_copies(self.strategy, self.k) if self.relabel == "insert" else 0
+
+    def make_env(self):
+        return make_env(self.env, reward_type=self.reward, threshold=self.threshold)
+
+    def hparams(self, env=None) -> HParams:
+        """The traced settings of this run."""
+        threshold = self.threshold
+        if threshold is None:
+            threshold = (env or self.make_env()).threshold
+        return HParams(
+            learning_rate=jnp.float32(self.learning_rate),
+            gamma=jnp.float32(self.gamma),
+            tau=jnp.float32(self.tau),
+            alpha=jnp.float32(self.alpha),
+            threshold=jnp.float32(threshold),
+            strategy=jnp.int32(her.strategy_id(self.strategy)),
+            k=jnp.float32(self.k),
+        )
+
+
+@flax.struct.dataclass
+class HParams:
+    """Settings that may differ between runs vmapped in one compiled program."""
+
+    learning_rate: jnp.ndarray
+    gamma: jnp.ndarray
+    tau: jnp.ndarray
+    alpha: jnp.ndarray
+    threshold: jnp.ndarray
+    strategy: jnp.ndarray
+    k: jnp.ndarray

@@ -1,0 +1,100 @@
+"""Training batches from the episode buffer, with hindsight goals (see `mjxher.her`)."""
+
+from __future__ import annotations
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+from envs.base import GoalEnv
+from mjxher import her
+from mjxher.buffer import EpisodeBuffer, EpisodeBufferState
+
+
+@flax.struct.dataclass
+class Transition:
+    """A batch of transitions whose observations carry the (maybe relabelled) goal."""
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    relabelled: jax.Array  # bool: the goal is a hindsight goal
+    goal_episode: jax.Array  # where the goal came from, for tests and diagnostics
+    goal_time: jax.Array
+
+
+def insert_goals(
+    env: GoalEnv,
+    buffer: EpisodeBuffer,
+    state: EpisodeBufferState,
+    slots: jax.Array,
+    key: jax.Array,
+    strategy: jax.Array,
+) -> jax.Array:
+    """`[count, T, copies, goal]` hindsight goals for episodes already stored in `slots`."""
+    T, copies = buffer.episode_length, buffer.copies
+    shape = (slots.shape[0], T, copies)
+    episode = jnp.broadcast_to(slots[:, None, None], shape)
+    t = jnp.broadcast_to(jnp.arange(T)[None, :, None], shape)
+    time_key, episode_key = jax.random.split(key)
+    goal_t = her.goal_time_index(time_key, strategy, t, T)
+    goal_episode = her.goal_episode_index(episode_key, strategy, episode, state.num_episodes)
+    return env.achieved_goal(state.obs[goal_episode, goal_t])
+
+
+def store_episodes(
+    env: GoalEnv,
+    buffer: EpisodeBuffer,
+    state: EpisodeBufferState,
+    obs: jax.Array,
+    actions: jax.Array,
+    key: jax.Array,
+    strategy: jax.Array,
+) -> EpisodeBufferState:
+    """Add episodes; in insert mode (`copies > 0`) draw and store their hindsight goals."""
+    slots = buffer.slots(state, actions.shape[0])
+    state = buffer.add(state, obs, actions)
+    if buffer.copies == 0:
+        return state
+    goals = insert_goals(env, buffer, state, slots, key, strategy)
+    return state.replace(relabel_goals=state.relabel_goals.at[slots].set(goals))
+
+
+def sample_transitions(
+    env: GoalEnv,
+    buffer: EpisodeBuffer,
+    state: EpisodeBufferState,
+    key: jax.Array,
+    batch_size: int,
+    strategy: jax.Array,
+    k: jax.Array,
+    threshold: jax.Array,
+) -> Transition:
+    """A uniform batch of stored transitions, relabelled and with recomputed rewards."""
+    index_key, relabel_key, time_key, episode_key = jax.random.split(key, 4)
+    episode, t, copy = buffer.sample_indices(state, index_key, batch_size)
+    obs, next_obs = state.obs[episode, t], state.obs[episode, t + 1]
+    goal = env.desired_goal(obs)
+    if buffer.copies > 0:  # insert mode: copy 0 is the original goal
+        relabelled = copy > 0
+        stored = state.relabel_goals[episode, t, jnp.maximum(copy - 1, 0)]
+        goal = jnp.where(relabelled[:, None], stored, goal)
+        goal_episode, goal_t = episode, jnp.full_like(t, -1)  # drawn at insertion
+    else:
+        probability = her.relabel_probability(strategy, k)
+        relabelled = jax.random.uniform(relabel_key, (batch_size,)) < probability
+        goal_t = her.goal_time_index(time_key, strategy, t, buffer.episode_length)
+        goal_episode = her.goal_episode_index(episode_key, strategy, episode, state.num_episodes)
+        hindsight = env.achieved_goal(state.obs[goal_episode, goal_t])
+        goal = jnp.where(relabelled[:, None], hindsight, goal)
+    reward = env.reward(env.achieved_goal(next_obs), goal, threshold)
+    return Transition(
+        obs=env.replace_goal(obs, goal),
+        action=state.actions[episode, t],
+        reward=reward,
+        next_obs=env.replace_goal(next_obs, goal),
+        relabelled=relabelled,
+        goal_episode=goal_episode,
+        goal_time=goal_t,
+    )

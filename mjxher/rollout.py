@@ -1,0 +1,40 @@
+"""Batched episodes: every env steps in lockstep, the time loop is one scan."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from envs.base import GoalEnv
+
+Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (obs [n, obs], key) -> actions [n, act]
+
+
+def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, steps: int):
+    """`num_episodes` episodes of `steps` steps: obs `[n, steps + 1, obs]`, actions `[n, steps, act]`."""
+    reset_key, step_key = jax.random.split(key)
+    state = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
+
+    def step(state, key):
+        action = policy(state.obs, key)
+        state = jax.vmap(env.step)(state, action)
+        return state, (state.obs, action)
+
+    first_obs = state.obs
+    _, (obs, actions) = jax.lax.scan(step, state, jax.random.split(step_key, steps))
+    obs = jnp.concatenate([first_obs[:, None], jnp.swapaxes(obs, 0, 1)], axis=1)
+    return obs, jnp.swapaxes(actions, 0, 1)
+
+
+def episode_metrics(env: GoalEnv, obs: jax.Array, threshold: jax.Array) -> dict:
+    """Success (final step within the threshold), return and final distance of episodes."""
+    achieved, desired = env.achieved_goal(obs[:, 1:]), env.desired_goal(obs[:, 1:])
+    rewards = env.reward(achieved, desired, threshold)
+    final_success = env.success(achieved[:, -1], desired[:, -1], threshold)
+    return {
+        "success_rate": final_success.mean(),
+        "return": rewards.sum(axis=1).mean(),
+        "final_distance": env.goal_distance(achieved[:, -1], desired[:, -1]).mean(),
+    }

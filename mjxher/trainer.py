@@ -1,0 +1,100 @@
+"""The report's protocol as one pure, compiled epoch: cycles of rollout, store, updates."""
+
+from __future__ import annotations
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+from mjxher.buffer import EpisodeBuffer, EpisodeBufferState
+from mjxher.config import HParams, TrainConfig
+from mjxher.relabel import sample_transitions, store_episodes
+from mjxher.rollout import episode_metrics, rollout
+from mjxher.sac import SAC, SACState
+
+
+@flax.struct.dataclass
+class TrainState:
+    sac: SACState
+    buffer: EpisodeBufferState
+    key: jax.Array
+    epoch: jax.Array
+
+
+class Trainer:
+    """Builds the static parts of a run; `init` and `epoch` are pure and vmappable."""
+
+    def __init__(self, config: TrainConfig):
+        config.validate()
+        self.config = config
+        self.env = config.make_env()
+        self.sac = SAC(
+            obs_size=self.env.observation_size,
+            action_size=self.env.action_size,
+            hidden_sizes=tuple(config.hidden_sizes),
+            learn_alpha=config.learn_alpha,
+            target_entropy=config.target_entropy,
+        )
+        self.buffer = EpisodeBuffer.from_capacity(
+            config.buffer_capacity,
+            config.steps,
+            obs_size=self.env.observation_size,
+            action_size=self.env.action_size,
+            goal_size=self.env.goal_size,
+            copies=config.copies,
+        )
+
+    def init(self, key: jax.Array, hp: HParams) -> TrainState:
+        sac_key, key = jax.random.split(key)
+        return TrainState(
+            sac=self.sac.init(sac_key, hp),
+            buffer=self.buffer.init(),
+            key=key,
+            epoch=jnp.zeros((), jnp.int32),
+        )
+
+    def cycle(self, state: TrainState, hp: HParams):
+        """Collect `episodes` episodes, store them, then `updates` fused SAC steps."""
+        cfg = self.config
+        key, rollout_key, store_key, update_key = jax.random.split(state.key, 4)
+        actor_params = state.sac.actor_params
+        policy = lambda obs, k: self.sac.act(actor_params, obs, k)  # noqa: E731
+        obs, actions = rollout(self.env, policy, rollout_key, cfg.episodes, cfg.steps)
+        buffer = store_episodes(
+            self.env, self.buffer, state.buffer, obs, actions, store_key, hp.strategy
+        )
+
+        def update(sac_state, key):
+            sample_key, step_key = jax.random.split(key)
+            batch = sample_transitions(
+                self.env, self.buffer, buffer, sample_key, cfg.batch_size,
+                hp.strategy, hp.k, hp.threshold,
+            )  # fmt: skip
+            sac_state, metrics = self.sac.update(sac_state, batch, step_key, hp)
+            metrics["relabelled_share"] = batch.relabelled.mean()
+            return sac_state, metrics
+
+        sac_state, metrics = jax.lax.scan(
+            update, state.sac, jax.random.split(update_key, cfg.updates)
+        )
+        metrics = jax.tree.map(jnp.mean, metrics)
+        metrics["train_success_rate"] = episode_metrics(self.env, obs, hp.threshold)[
+            "success_rate"
+        ]
+        return state.replace(sac=sac_state, buffer=buffer, key=key), metrics
+
+    def evaluate(self, sac_state: SACState, key: jax.Array, hp: HParams) -> dict:
+        """`eval_episodes` deterministic episodes (actions tanh(mu)) in parallel."""
+        policy = lambda obs, _: self.sac.act(sac_state.actor_params, obs, None)  # noqa: E731
+        obs, _ = rollout(self.env, policy, key, self.config.eval_episodes, self.config.steps)
+        return {f"eval_{name}": value for name, value in episode_metrics(self.env, obs, hp.threshold).items()}
+
+    def epoch(self, state: TrainState, hp: HParams):
+        """One epoch: `cycles` cycles in a scan, then the evaluation."""
+        state, metrics = jax.lax.scan(
+            lambda s, _: self.cycle(s, hp), state, None, length=self.config.cycles
+        )
+        metrics = jax.tree.map(jnp.mean, metrics)
+        key, eval_key = jax.random.split(state.key)
+        metrics.update(self.evaluate(state.sac, eval_key, hp))
+        return state.replace(key=key, epoch=state.epoch + 1), metrics
