@@ -1,6 +1,14 @@
 """MJX goal-reaching tasks and their registry."""
 
-from envs.base import REWARD_TYPES, GoalEnv
-from envs.registry import ENV_NAMES, make_env
+import contextlib
+import io
+
+# mujoco.mjx prints "Failed to import warp" when the optional warp-lang package is
+# absent; mjxher uses MJX's JAX implementation only, so that line is noise.
+with contextlib.redirect_stdout(io.StringIO()):
+    import mujoco.mjx  # noqa: F401
+
+from envs.base import REWARD_TYPES, GoalEnv  # noqa: E402
+from envs.registry import ENV_NAMES, make_env  # noqa: E402
 
 __all__ = ["ENV_NAMES", "REWARD_TYPES", "GoalEnv", "make_env"]

@@ -20,8 +20,6 @@ class Transition:
     reward: jax.Array
     next_obs: jax.Array
     relabelled: jax.Array  # bool: the goal is a hindsight goal
-    goal_episode: jax.Array  # where the goal came from, for tests and diagnostics
-    goal_time: jax.Array
 
 
 def insert_goals(
@@ -80,7 +78,6 @@ def sample_transitions(
         relabelled = copy > 0
         stored = state.relabel_goals[episode, t, jnp.maximum(copy - 1, 0)]
         goal = jnp.where(relabelled[:, None], stored, goal)
-        goal_episode, goal_t = episode, jnp.full_like(t, -1)  # drawn at insertion
     else:
         probability = her.relabel_probability(strategy, k)
         relabelled = jax.random.uniform(relabel_key, (batch_size,)) < probability
@@ -95,6 +92,4 @@ def sample_transitions(
         reward=reward,
         next_obs=env.replace_goal(next_obs, goal),
         relabelled=relabelled,
-        goal_episode=goal_episode,
-        goal_time=goal_t,
     )

@@ -1,0 +1,105 @@
+"""The MJX Reacher against Gymnasium's Reacher-v5 trajectories, and its goal interface."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT.parent / "shared" / "reference" / "reacher_v5_traj.npz"
+PARITY_SCRIPT = """
+import json, sys
+import jax, jax.numpy as jnp, numpy as np
+from envs.reacher import Reacher
+ref = np.load(sys.argv[1])
+env = Reacher()
+dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
+def episode(qpos, qvel, actions):
+    state = env.reset_to(qpos, qvel)
+    def step(state, action):
+        state = env.step(state, action)
+        return state, (state.obs, env.fingertip(state))
+    _, (obs, fingertip) = jax.lax.scan(step, state, actions)
+    return jnp.concatenate([state.obs[None], obs]), fingertip
+obs, fingertip = jax.jit(jax.vmap(episode))(
+    *(jnp.asarray(ref[name], dtype) for name in ("qpos0", "qvel0", "actions")))
+print(json.dumps({
+    "obs": float(np.abs(np.asarray(obs) - ref["observations"]).max()),
+    "fingertip": float(np.abs(np.asarray(fingertip) - ref["fingertip_xy"]).max()),
+}))
+"""
+
+
+def parity_errors(x64: bool) -> dict:
+    env = {**os.environ, "JAX_ENABLE_X64": "1" if x64 else "0", "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, "-c", PARITY_SCRIPT, str(REFERENCE)],
+        env=env, capture_output=True, text=True, check=True, cwd=ROOT,
+    )  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
+def test_observations_match_gymnasium_reacher_v5():
+    """All 64 reference episodes, every step, in float64 (the model's own precision)."""
+    errors = parity_errors(x64=True)
+    print("float64 max errors", errors)
+    assert errors["obs"] < 1e-4 and errors["fingertip"] < 1e-4
+
+
+@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
+def test_observations_float32_stay_close():
+    """Training runs in float32: velocities (up to 31 rad/s) drift most, by ~1e-4."""
+    errors = parity_errors(x64=False)
+    print("float32 max errors", errors)
+    assert errors["obs"] < 2e-3 and errors["fingertip"] < 1e-4
+
+
+def test_reset_draws_targets_uniformly_on_the_disc(reacher):
+    states = jax.jit(jax.vmap(reacher.reset))(jax.random.split(jax.random.PRNGKey(0), 20_000))
+    target = np.asarray(reacher.desired_goal(states.obs))
+    radius = np.linalg.norm(target, axis=-1)
+    assert radius.max() < 0.2
+    # Uniform on the disc: P(r < x) = (x / 0.2)^2.
+    for x in (0.05, 0.1, 0.15):
+        assert abs((radius < x).mean() - (x / 0.2) ** 2) < 0.015
+    qpos = np.asarray(states.pipeline_state.qpos)
+    qvel = np.asarray(states.pipeline_state.qvel)
+    assert np.abs(qpos[:, :2]).max() <= 0.1 and np.abs(qvel[:, :2]).max() <= 0.005
+    np.testing.assert_array_equal(qvel[:, 2:], 0)
+
+
+def test_goal_interface_follows_listing_2(reacher):
+    obs = reacher.reset(jax.random.PRNGKey(3)).obs
+    goal = jnp.array([0.05, -0.12])
+    moved = reacher.replace_goal(obs, goal)
+    np.testing.assert_allclose(reacher.desired_goal(moved), goal)
+    np.testing.assert_allclose(reacher.achieved_goal(moved), reacher.achieved_goal(obs), atol=1e-7)
+    np.testing.assert_array_equal(moved[:4], obs[:4])
+    np.testing.assert_array_equal(moved[6:8], obs[6:8])
+
+
+def test_rewards(reacher):
+    achieved = jnp.array([[0.0, 0.0], [0.0, 0.0]])
+    desired = jnp.array([[0.01, 0.0], [0.02, 0.0]])
+    np.testing.assert_array_equal(reacher.reward(achieved, desired), [0.0, -1.0])
+    np.testing.assert_array_equal(reacher.reward(achieved, desired, 0.05), [0.0, 0.0])
+    from envs import make_env
+
+    dense = make_env("reacher", reward_type="dense")
+    np.testing.assert_allclose(dense.reward(achieved, desired), [-0.01, -0.02])
+
+
+def test_unknown_env_and_reward_are_refused():
+    from envs import make_env
+
+    with pytest.raises(ValueError, match="unknown env"):
+        make_env("hopper")
+    with pytest.raises(ValueError, match="reward_type"):
+        make_env("reacher", reward_type="shaped")
