@@ -71,6 +71,8 @@ class TrainConfig:
     """Learn alpha towards the target entropy instead of keeping it fixed."""
     target_entropy: float | None = None
     """Target entropy for a learned alpha (default: -action size)."""
+    normalize_observations: bool = True
+    """Normalise network inputs by running mean and std, clipped to +-5 (OpenAI HER's practice)."""
     seed: int = 0
     """Random seed: network init, env resets, exploration and sampling."""
     out_dir: Path = Path("runs")
@@ -81,7 +83,9 @@ class TrainConfig:
     def validate(self) -> None:
         """Raise `ConfigError` for any setting that cannot work, before anything compiles."""
         if self.env not in ENV_NAMES:
-            raise ConfigError(f"--env {self.env!r} is unknown; choose one of {', '.join(ENV_NAMES)}")
+            raise ConfigError(
+                f"--env {self.env!r} is unknown; choose one of {', '.join(ENV_NAMES)}"
+            )
         if self.strategy not in her.STRATEGIES:
             raise ConfigError(
                 f"--strategy {self.strategy!r} is unknown; choose one of {', '.join(her.STRATEGIES)}"
@@ -92,7 +96,9 @@ class TrainConfig:
             raise ConfigError(f"--threshold must be > 0, got {self.threshold}")
         for name in ("epochs", "cycles", "episodes", "steps", "updates", "batch_size"):
             if getattr(self, name) < 1:
-                raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+                raise ConfigError(
+                    f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}"
+                )
         if self.eval_episodes < 1:
             raise ConfigError(f"--eval-episodes must be >= 1, got {self.eval_episodes}")
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:

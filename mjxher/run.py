@@ -59,8 +59,10 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
         history = history[: int(state.epoch)]
         print_fn(f"resumed {run_dir} at epoch {int(state.epoch)}")
 
-    print_fn(f"compiling one epoch of {config.env} ({trainer.env.reward_type}, {config.strategy}, "
-             f"k={config.k}, {config.relabel}) on {jax.devices()[0].platform} ...")
+    print_fn(
+        f"compiling one epoch of {config.env} ({trainer.env.reward_type}, {config.strategy}, "
+        f"k={config.k}, {config.relabel}) on {jax.devices()[0].platform} ..."
+    )
     start = time.perf_counter()
     epoch_fn = jax.jit(trainer.epoch, donate_argnums=0).lower(state, hp).compile()
     compile_s = time.perf_counter() - start
@@ -116,6 +118,3 @@ def _read_history(run_dir: Path) -> list[dict]:
     if not path.exists():
         return []
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
-

@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from mjxher import normalizer
 from mjxher.config import HParams
 from mjxher.distributions import sample_squashed
 from mjxher.networks import Actor, TwinCritic
@@ -24,6 +25,7 @@ class SACState:
     actor_opt_state: optax.OptState
     critic_opt_state: optax.OptState
     alpha_opt_state: optax.OptState
+    normalizer: normalizer.NormalizerState
 
 
 def _adam() -> optax.GradientTransformation:
@@ -47,6 +49,7 @@ class SAC:
     hidden_sizes: tuple[int, ...] = (256, 256, 256)
     learn_alpha: bool = False
     target_entropy: float | None = None
+    normalize_observations: bool = True
 
     @property
     def actor(self) -> Actor:
@@ -72,11 +75,18 @@ class SAC:
             actor_opt_state=_with_rate(tx.init(actor_params), hp.learning_rate),
             critic_opt_state=_with_rate(tx.init(critic_params), hp.learning_rate),
             alpha_opt_state=_with_rate(tx.init(log_alpha), hp.learning_rate),
+            normalizer=normalizer.init(self.obs_size),
         )
 
-    def act(self, actor_params, obs: jax.Array, key: jax.Array | None) -> jax.Array:
+    def inputs(self, state: SACState, obs: jax.Array) -> jax.Array:
+        """What the networks see: normalised observations, or the raw ones."""
+        if self.normalize_observations:
+            return normalizer.normalize(state.normalizer, obs)
+        return obs
+
+    def act(self, state: SACState, obs: jax.Array, key: jax.Array | None) -> jax.Array:
         """A sampled action, or the deterministic tanh(mu) when `key` is None."""
-        mu, sigma = self.actor.apply(actor_params, obs)
+        mu, sigma = self.actor.apply(state.actor_params, self.inputs(state, obs))
         if key is None:
             return jnp.tanh(mu)
         return sample_squashed(key, mu, sigma)[0]
@@ -86,16 +96,17 @@ class SAC:
         next_key, actor_key = jax.random.split(key)
         tx = _adam()
         alpha = jnp.exp(state.log_alpha)
+        obs, next_obs = self.inputs(state, batch.obs), self.inputs(state, batch.next_obs)
 
-        mu, sigma = self.actor.apply(state.actor_params, batch.next_obs)
+        mu, sigma = self.actor.apply(state.actor_params, next_obs)
         next_action, next_log_prob = sample_squashed(next_key, mu, sigma)
-        next_q = self.critic.apply(state.target_critic_params, batch.next_obs, next_action)
+        next_q = self.critic.apply(state.target_critic_params, next_obs, next_action)
         # Episodes have a fixed length and no terminal state: always bootstrap.
         target = batch.reward + hp.gamma * (next_q.min(axis=0) - alpha * next_log_prob)
         target = jax.lax.stop_gradient(target)
 
         def critic_loss_fn(params):
-            q = self.critic.apply(params, batch.obs, batch.action)
+            q = self.critic.apply(params, obs, batch.action)
             return jnp.mean((q - target) ** 2, axis=-1).sum(), q
 
         (critic_loss, q), grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(
@@ -105,9 +116,9 @@ class SAC:
         critic_params = optax.apply_updates(state.critic_params, updates)
 
         def actor_loss_fn(params):
-            mu, sigma = self.actor.apply(params, batch.obs)
+            mu, sigma = self.actor.apply(params, obs)
             action, log_prob = sample_squashed(actor_key, mu, sigma)
-            q_pi = self.critic.apply(critic_params, batch.obs, action).min(axis=0)
+            q_pi = self.critic.apply(critic_params, obs, action).min(axis=0)
             return jnp.mean(alpha * log_prob - q_pi), log_prob
 
         (actor_loss, log_prob), grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(
@@ -129,7 +140,7 @@ class SAC:
         target_critic_params = optax.incremental_update(
             critic_params, state.target_critic_params, hp.tau
         )
-        new_state = SACState(
+        new_state = state.replace(
             actor_params=actor_params,
             critic_params=critic_params,
             target_critic_params=target_critic_params,

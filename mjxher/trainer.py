@@ -6,6 +6,7 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
+from mjxher import normalizer
 from mjxher.buffer import EpisodeBuffer, EpisodeBufferState
 from mjxher.config import HParams, TrainConfig
 from mjxher.relabel import sample_transitions, store_episodes
@@ -34,6 +35,7 @@ class Trainer:
             hidden_sizes=tuple(config.hidden_sizes),
             learn_alpha=config.learn_alpha,
             target_entropy=config.target_entropy,
+            normalize_observations=config.normalize_observations,
         )
         self.buffer = EpisodeBuffer.from_capacity(
             config.buffer_capacity,
@@ -57,12 +59,12 @@ class Trainer:
         """Collect `episodes` episodes, store them, then `updates` fused SAC steps."""
         cfg = self.config
         key, rollout_key, store_key, update_key = jax.random.split(state.key, 4)
-        actor_params = state.sac.actor_params
-        policy = lambda obs, k: self.sac.act(actor_params, obs, k)  # noqa: E731
+        policy = lambda obs, k: self.sac.act(state.sac, obs, k)  # noqa: E731
         obs, actions = rollout(self.env, policy, rollout_key, cfg.episodes, cfg.steps)
         buffer = store_episodes(
             self.env, self.buffer, state.buffer, obs, actions, store_key, hp.strategy
         )
+        sac_state = state.sac.replace(normalizer=self.updated_normalizer(state.sac, obs))
 
         def update(sac_state, key):
             sample_key, step_key = jax.random.split(key)
@@ -75,19 +77,29 @@ class Trainer:
             return sac_state, metrics
 
         sac_state, metrics = jax.lax.scan(
-            update, state.sac, jax.random.split(update_key, cfg.updates)
+            update, sac_state, jax.random.split(update_key, cfg.updates)
         )
         metrics = jax.tree.map(jnp.mean, metrics)
-        metrics["train_success_rate"] = episode_metrics(self.env, obs, hp.threshold)[
-            "success_rate"
-        ]
+        metrics["train_success_rate"] = episode_metrics(self.env, obs, hp.threshold)["success_rate"]
         return state.replace(sac=sac_state, buffer=buffer, key=key), metrics
+
+    def updated_normalizer(self, sac_state, obs: jax.Array):
+        """Input statistics with this cycle's episodes, under their own and hindsight goals."""
+        final_goal = self.env.achieved_goal(obs[:, -1:])
+        hindsight = self.env.replace_goal(
+            obs, jnp.broadcast_to(final_goal, obs.shape[:2] + final_goal.shape[-1:])
+        )
+        both = jnp.concatenate([obs, hindsight], axis=1)
+        return normalizer.update(sac_state.normalizer, both)
 
     def evaluate(self, sac_state: SACState, key: jax.Array, hp: HParams) -> dict:
         """`eval_episodes` deterministic episodes (actions tanh(mu)) in parallel."""
-        policy = lambda obs, _: self.sac.act(sac_state.actor_params, obs, None)  # noqa: E731
+        policy = lambda obs, _: self.sac.act(sac_state, obs, None)  # noqa: E731
         obs, _ = rollout(self.env, policy, key, self.config.eval_episodes, self.config.steps)
-        return {f"eval_{name}": value for name, value in episode_metrics(self.env, obs, hp.threshold).items()}
+        return {
+            f"eval_{name}": value
+            for name, value in episode_metrics(self.env, obs, hp.threshold).items()
+        }
 
     def epoch(self, state: TrainState, hp: HParams):
         """One epoch: `cycles` cycles in a scan, then the evaluation."""

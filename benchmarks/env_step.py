@@ -1,0 +1,83 @@
+"""Env-only throughput and latency: one batched step, and a scanned rollout, per batch size.
+
+    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+import tyro
+
+from benchmarks.common import device_info, time_compiled, write_results
+from envs import make_env
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    env: str = "reacher"
+    """Env name."""
+    batch_sizes: tuple[int, ...] = (16, 1024, 8192, 65536)
+    """Numbers of envs stepped in lockstep."""
+    steps: int = 50
+    """Steps of the scanned rollout (one episode)."""
+    brax_peer: bool = False
+    """Also time brax's own MJX reacher at the same batch sizes."""
+    out: Path = Path("results/env_step")
+    """Output path stem (.json and .md are written)."""
+
+
+def make_rollout(env, batch: int, steps: int):
+    def rollout(key):
+        state = jax.vmap(env.reset)(jax.random.split(key, batch))
+
+        def step(state, key):
+            action = jax.random.uniform(key, (batch, env.action_size), minval=-1, maxval=1)
+            return jax.vmap(env.step)(state, action), None
+
+        state, _ = jax.lax.scan(step, state, jax.random.split(key, steps))
+        return state.obs
+
+    return jax.jit(rollout)
+
+
+def measure(env, name: str, batch: int, steps: int) -> dict:
+    key = jax.random.PRNGKey(0)
+    start = time.perf_counter()
+    rollout = make_rollout(env, batch, steps).lower(key).compile()
+    compile_s = time.perf_counter() - start
+    seconds = time_compiled(rollout, key)
+    return {
+        "env": name,
+        "batch": batch,
+        "compile_s": compile_s,
+        "ms_per_batched_step": 1e3 * seconds / steps,
+        "steps_per_s": batch * steps / seconds,
+    }
+
+
+def brax_reacher():
+    from brax import envs as brax_envs
+
+    return brax_envs.get_environment("reacher", backend="mjx")
+
+
+def main(args: Args) -> None:
+    rows = []
+    envs = [(args.env, make_env(args.env))]
+    if args.brax_peer:
+        envs.append(("brax-reacher", brax_reacher()))
+    for name, env in envs:
+        for batch in args.batch_sizes:
+            row = measure(env, name, batch, args.steps)
+            print(row, flush=True)
+            rows.append(row)
+    columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
+    write_results(args.out, rows, columns, {**device_info(), "steps": args.steps})
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

@@ -1,0 +1,51 @@
+"""train.py: every option documented, bad values refused with one line and exit code 2."""
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mjxher.config import TrainConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(*args):
+    return subprocess.run(
+        [sys.executable, "train.py", *args], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+
+
+def test_help_documents_every_option():
+    out = run_cli("report", "--help")
+    assert out.returncode == 0
+    for field in dataclasses.fields(TrainConfig):
+        assert f"--{field.name.replace('_', '-')}" in out.stdout, field.name
+    assert "(default: 40)" in out.stdout  # the report's epochs
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--strategy", "later"], "--strategy 'later' is unknown"),
+        (["--env", "hopper"], "--env 'hopper' is unknown"),
+        (["--k", "-1"], "--k must be >= 0"),
+        (["--threshold", "0"], "--threshold must be > 0"),
+        (["--batch-size", "4096", "--buffer-capacity", "1000"], "larger than the buffer"),
+        (["--gamma", "1.5"], "--gamma must be in"),
+        (["--relabel", "insert", "--k", "8", "--buffer-capacity", "5000"], "cannot hold one cycle"),
+    ],
+)
+def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
+    out = run_cli("report", *args, "--out-dir", str(tmp_path))
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], out.stderr
+    assert not any(tmp_path.iterdir())  # nothing was written, nothing compiled
+
+
+def test_unparsable_value_is_refused_by_the_parser():
+    out = run_cli("report", "--k", "four")
+    assert out.returncode == 2 and "Traceback" not in out.stderr
