@@ -2,35 +2,17 @@
 
 from __future__ import annotations
 
-import datetime
 import json
-import subprocess
 import time
 from pathlib import Path
 
 import jax
 
+from mjxher.provenance import provenance
+
 
 def device_info() -> dict:
-    device = jax.devices()[0]
-    return {
-        "platform": device.platform,
-        "device": device.device_kind,
-        "device_count": jax.device_count(),
-        "jax": jax.__version__,
-        "commit": _commit(),
-        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-    }
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+    return provenance()
 
 
 def time_compiled(fn, *args, repeats: int = 5) -> float:

@@ -1,6 +1,6 @@
 """Env-only throughput and latency: one batched step, and a scanned rollout, per batch size.
 
-    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
+python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
 """
 
 from __future__ import annotations

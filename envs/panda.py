@@ -40,7 +40,8 @@ class PandaReach(GoalEnv):
     goal_high = (0.15, 0.15, 0.3)
     ik_iterations = 3
     ik_damping = 1e-2  # lambda of the damped least squares, in residual units (m, rad)
-    ik_rot_weight = 0.5  # orientation residual (rad) weighed against position (m)
+    ik_rot_weight = 0.5
+    unroll = False  # orientation residual (rad) weighed against position (m)
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         super().__init__(reward_type, threshold)
@@ -88,8 +89,11 @@ class PandaReach(GoalEnv):
         else:
             ctrl = data.qpos + self.joint_step * action
         data = data.replace(ctrl=jnp.clip(ctrl, self._low, self._high))
-        for _ in range(self.n_substeps):  # unrolled: see the timings in the tests' notes
-            data = mjx.step(self.model, data)
+        if self.unroll:
+            for _ in range(self.n_substeps):
+                data = mjx.step(self.model, data)
+        else:
+            data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.model, d), data)
         obs = self._observation(data)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
@@ -113,13 +117,18 @@ class PandaReach(GoalEnv):
             rot_err = 0.5 * jnp.sum(jnp.cross(rot.T, DOWN.T), axis=0)
             return jnp.concatenate([pos - target, self.ik_rot_weight * rot_err])
 
-        q = qpos
-        for _ in range(self.ik_iterations):
+        def update(_, q):
             r = residual(q)
             jac = jax.jacfwd(residual)(q)  # (6, 7)
             lhs = jac @ jac.T + self.ik_damping**2 * jnp.eye(6)
-            q = jnp.clip(q - jac.T @ jnp.linalg.solve(lhs, r), self._low, self._high)
-        return q
+            return jnp.clip(q - jac.T @ jnp.linalg.solve(lhs, r), self._low, self._high)
+
+        if self.unroll:
+            q = qpos
+            for i in range(self.ik_iterations):
+                q = update(i, q)
+            return q
+        return jax.lax.fori_loop(0, self.ik_iterations, update, qpos)
 
     def _observation(self, data: mjx.Data) -> jax.Array:
         # Fresh kinematics at the new qpos (after mjx.step, data.site_xpos lags one substep);

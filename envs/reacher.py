@@ -66,7 +66,9 @@ class Reacher(GoalEnv):
         data = mjx.forward(self.model, data)
         obs = self._observation(data)
         zero = jnp.zeros((), qpos.dtype)
-        return State(data, obs, self.reward(self.achieved_goal(obs), self.desired_goal(obs)), zero, {})
+        return State(
+            data, obs, self.reward(self.achieved_goal(obs), self.desired_goal(obs)), zero, {}
+        )
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state.replace(ctrl=action)
@@ -95,6 +97,4 @@ class Reacher(GoalEnv):
     def replace_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
         # Listing 2 of the report: the target entries and the fingertip-target vector.
         fingertip = self.achieved_goal(obs)
-        return jnp.concatenate(
-            [obs[..., :4], goal, obs[..., 6:8], fingertip - goal], axis=-1
-        )
+        return jnp.concatenate([obs[..., :4], goal, obs[..., 6:8], fingertip - goal], axis=-1)

@@ -15,7 +15,7 @@ class EpisodeBufferState:
 
     obs: jax.Array  # [episodes, T + 1, obs_size]
     actions: jax.Array  # [episodes, T, action_size]
-    relabel_goals: jax.Array  # [episodes, T, copies, goal_size]; copies = 0 in sample mode
+    relabel_goals: jax.Array | None  # [episodes, T, copies, goal_size]; None in sample mode
     insert_index: jax.Array
     num_episodes: jax.Array
 
@@ -56,7 +56,11 @@ class EpisodeBuffer:
         return EpisodeBufferState(
             obs=jnp.zeros((self.max_episodes, T + 1, self.obs_size)),
             actions=jnp.zeros((self.max_episodes, T, self.action_size)),
-            relabel_goals=jnp.zeros((self.max_episodes, T, self.copies, self.goal_size)),
+            relabel_goals=(
+                jnp.zeros((self.max_episodes, T, self.copies, self.goal_size))
+                if self.copies
+                else None
+            ),
             insert_index=jnp.zeros((), jnp.int32),
             num_episodes=jnp.zeros((), jnp.int32),
         )
@@ -74,17 +78,18 @@ class EpisodeBuffer:
     ) -> EpisodeBufferState:
         """Store a batch of episodes `[count, T + 1, obs]`, `[count, T, act]`."""
         count, T = actions.shape[:2]
-        if obs.shape != (count, T + 1, self.obs_size) or T != self.episode_length:
+        if obs.shape != (count, T + 1, self.obs_size) or self.episode_length != T:
             raise ValueError(f"episodes of shape {obs.shape}, {actions.shape} do not fit {self}")
         if count > self.max_episodes:
             raise ValueError(f"{count} episodes at once exceed the buffer's {self.max_episodes}")
-        if relabel_goals is None:
-            relabel_goals = jnp.zeros((count, T, self.copies, self.goal_size))
         slots = self.slots(state, count)
+        goals = state.relabel_goals
+        if relabel_goals is not None:
+            goals = goals.at[slots].set(relabel_goals)
         return state.replace(
             obs=state.obs.at[slots].set(obs),
             actions=state.actions.at[slots].set(actions),
-            relabel_goals=state.relabel_goals.at[slots].set(relabel_goals),
+            relabel_goals=goals,
             insert_index=(state.insert_index + count) % self.max_episodes,
             num_episodes=jnp.minimum(state.num_episodes + count, self.max_episodes),
         )

@@ -79,6 +79,8 @@ class TrainConfig:
     """Directory under which the run directory is made."""
     run_name: str | None = None
     """Run directory name (default: env-strategy-k-seed and a timestamp)."""
+    checkpoint: bool = True
+    """Save the whole training state after every epoch; a rerun of the same run resumes."""
 
     def validate(self) -> None:
         """Raise `ConfigError` for any setting that cannot work, before anything compiles."""

@@ -10,10 +10,10 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-
 from mjxher.checkpoint import Checkpointer
 from mjxher.config import TrainConfig
 from mjxher.logger import MetricsWriter
+from mjxher.provenance import provenance
 from mjxher.trainer import Trainer
 
 
@@ -47,7 +47,7 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
 
     trainer = Trainer(config)
     hp = trainer.config.hparams(trainer.env)
-    checkpointer = Checkpointer(run_dir / "checkpoints")
+    checkpointer = Checkpointer(run_dir / "checkpoints", enabled=config.checkpoint)
     state = jax.jit(trainer.init)(jax.random.PRNGKey(config.seed), hp)
     # Fresh buffers for every leaf: the targets start equal to the critics, and
     # donating one buffer twice is an error.
@@ -106,7 +106,7 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
         "status": status,
         "run_dir": str(run_dir),
         "compile_seconds": compile_s,
-        "device": str(jax.devices()[0].device_kind),
+        **provenance(),
         **summarize(history),
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

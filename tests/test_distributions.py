@@ -10,7 +10,7 @@ from mjxher.distributions import sample_squashed, squashed_log_prob
 def reference_log_prob(u, mu, sigma):
     """log N(u; mu, sigma) - log(1 - tanh(u)^2), in float64 numpy, summed over dims."""
     gaussian = -0.5 * ((u - mu) / sigma) ** 2 - np.log(sigma) - 0.5 * np.log(2 * np.pi)
-    return np.sum(gaussian - np.log1p(-np.tanh(u) ** 2), axis=-1)
+    return np.sum(gaussian - np.log1p(-(np.tanh(u) ** 2)), axis=-1)
 
 
 def test_log_prob_matches_float64_reference():
@@ -36,6 +36,4 @@ def test_sample_is_squashed_and_consistent():
     action, log_prob = sample_squashed(jax.random.PRNGKey(0), mu, sigma)
     assert (jnp.abs(action) < 1).all()
     u = np.arctanh(np.clip(np.asarray(action, np.float64), -1 + 1e-7, 1 - 1e-7))
-    np.testing.assert_allclose(
-        log_prob, reference_log_prob(u, 0.3, 0.7), rtol=1e-3, atol=2e-3
-    )
+    np.testing.assert_allclose(log_prob, reference_log_prob(u, 0.3, 0.7), rtol=1e-3, atol=2e-3)
