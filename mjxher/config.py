@@ -89,9 +89,8 @@ class TrainConfig:
                 f"--env {self.env!r} is unknown; choose one of {', '.join(ENV_NAMES)}"
             )
         if self.strategy not in her.STRATEGIES:
-            raise ConfigError(
-                f"--strategy {self.strategy!r} is unknown; choose one of {', '.join(her.STRATEGIES)}"
-            )
+            choices = ", ".join(her.STRATEGIES)
+            raise ConfigError(f"--strategy {self.strategy!r} is unknown; choose one of {choices}")
         if self.k < 0:
             raise ConfigError(f"--k must be >= 0, got {self.k}")
         if self.threshold is not None and not self.threshold > 0:

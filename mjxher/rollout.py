@@ -13,7 +13,7 @@ Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (obs [n, obs], key) -> a
 
 
 def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, steps: int):
-    """`num_episodes` episodes of `steps` steps: obs `[n, steps + 1, obs]`, actions `[n, steps, act]`."""
+    """Episodes in lockstep: obs `[n, steps + 1, obs]` and actions `[n, steps, act]`."""
     reset_key, step_key = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
 

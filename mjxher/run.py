@@ -8,13 +8,12 @@ import time
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 
 from mjxher.checkpoint import Checkpointer
 from mjxher.config import TrainConfig
 from mjxher.logger import MetricsWriter
 from mjxher.provenance import provenance
-from mjxher.trainer import Trainer
+from mjxher.trainer import Trainer, distinct_buffers
 
 
 def default_run_name(config: TrainConfig) -> str:
@@ -48,10 +47,7 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
     trainer = Trainer(config)
     hp = trainer.config.hparams(trainer.env)
     checkpointer = Checkpointer(run_dir / "checkpoints", enabled=config.checkpoint)
-    state = jax.jit(trainer.init)(jax.random.PRNGKey(config.seed), hp)
-    # Fresh buffers for every leaf: the targets start equal to the critics, and
-    # donating one buffer twice is an error.
-    state = jax.tree.map(jnp.copy, state)
+    state = distinct_buffers(jax.jit(trainer.init)(jax.random.PRNGKey(config.seed), hp))
     history = _read_history(run_dir)
     restored = checkpointer.restore_latest(state)
     if restored is not None:
@@ -89,12 +85,7 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
             writer.write(row)
             history.append(row)
             checkpointer.save(int(state.epoch), state)
-            print_fn(
-                f"epoch {row['epoch']:3d}/{config.epochs}  success {row['eval_success_rate']:6.1%}"
-                f"  return {row['eval_return']:7.2f}  train success {row['train_success_rate']:6.1%}"
-                f"  critic {row['critic_loss']:.4f}  Q {row['q_mean']:7.2f}"
-                f"  alpha {row['alpha']:.3f}  {seconds:6.1f} s  {row['env_steps_per_s']:,.0f} steps/s"
-            )
+            print_fn(progress_line(row, config.epochs))
     except KeyboardInterrupt:
         status = "interrupted"
         print_fn(f"interrupted: {len(history)} epochs are saved in {run_dir}; rerun to resume")
@@ -111,6 +102,16 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def progress_line(row: dict, epochs: int) -> str:
+    return (
+        f"epoch {row['epoch']:3d}/{epochs}  success {row['eval_success_rate']:6.1%}"
+        f"  return {row['eval_return']:7.2f}  train success {row['train_success_rate']:6.1%}"
+        f"  critic {row['critic_loss']:.4f}  Q {row['q_mean']:7.2f}"
+        f"  alpha {row['entropy_coefficient']:.3f}  {row['epoch_seconds']:6.1f} s"
+        f"  {row['env_steps_per_s']:,.0f} steps/s"
+    )
 
 
 def _read_history(run_dir: Path) -> list[dict]:

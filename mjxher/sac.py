@@ -153,7 +153,7 @@ class SAC:
             "critic_loss": critic_loss,
             "actor_loss": actor_loss,
             "q_mean": q.mean(),
-            "alpha": alpha,
+            "entropy_coefficient": alpha,
             "entropy": -log_prob.mean(),
         }
         return new_state, metrics

@@ -22,6 +22,15 @@ class TrainState:
     epoch: jax.Array
 
 
+def distinct_buffers(state):
+    """A copy with one device buffer per leaf.
+
+    The target critics start equal to the critics, and jit may return both as one
+    buffer; donating that state would donate one buffer twice, which is an error.
+    """
+    return jax.tree.map(jnp.copy, state)
+
+
 class Trainer:
     """Builds the static parts of a run; `init` and `epoch` are pure and vmappable."""
 

@@ -1,0 +1,303 @@
+"""Many runs as one compiled program: a grid of settings × seeds, vmapped and sharded.
+
+Traced settings (see `mjxher.config`) vary inside one program; a grid over a
+static setting (env, reward, relabel mode; strategy and k in insert mode) runs
+one program per value, and the sweep says so before it starts. Runs are
+sharded over the local devices (or over every host's devices after
+`jax.distributed.initialize`) along a mesh axis `runs`.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import functools
+import itertools
+import json
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+from jax.experimental import multihost_utils
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from envs import make_env
+from mjxher.config import ConfigError, TrainConfig
+from mjxher.provenance import provenance
+from mjxher.run import config_to_json
+from mjxher.trainer import Trainer, distinct_buffers
+
+# Settings a grid may name, with their types; the first group is traced.
+TRACED = {"strategy": str, "k": int, "alpha": float, "learning_rate": float, "gamma": float,
+          "tau": float, "threshold": float}  # fmt: skip
+STATIC = {"env": str, "reward": str, "relabel": str}
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig:
+    """A grid of runs trained together; every other option is the base run's."""
+
+    base: TrainConfig = TrainConfig()
+    """The settings every run starts from."""
+    grid: tuple[str, ...] = ()
+    """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, env,
+    reward, relabel. Their cartesian product, times the seeds, is the set of runs."""
+    seeds: int = 1
+    """Seeds per setting: base seed, base seed + 1, ..."""
+    devices: int | None = None
+    """Devices to shard the runs over (default: every device of every host)."""
+    memory_limit_gb: float | None = None
+    """Device memory to plan with, per device (default: what the device reports)."""
+    name: str | None = None
+    """Sweep directory name under the base out-dir (default: sweep and a timestamp)."""
+
+
+def parse_grid(grid: tuple[str, ...]) -> dict[str, list]:
+    """`("k=1,2", "strategy=final,future")` -> `{"k": [1, 2], "strategy": [...]}`."""
+    axes = {}
+    kinds = {**TRACED, **STATIC}
+    for item in grid:
+        name, sep, values = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or not values:
+            raise ConfigError(f"--grid item {item!r} is not of the form name=v1,v2,...")
+        if name not in kinds:
+            raise ConfigError(f"--grid cannot sweep {name!r}; it sweeps {', '.join(kinds)}")
+        try:
+            axes[name] = [kinds[name](value.strip()) for value in values.split(",")]
+        except ValueError:
+            raise ConfigError(
+                f"--grid {name}: {values!r} are not {kinds[name].__name__}s"
+            ) from None
+    return axes
+
+
+def expand(sweep: SweepConfig) -> list[TrainConfig]:
+    """Every run of the sweep: the grid's cartesian product, then the seeds; all validated."""
+    if sweep.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
+    axes = parse_grid(sweep.grid)
+    runs = []
+    for values in itertools.product(*axes.values()):
+        for offset in range(sweep.seeds):
+            settings = dict(zip(axes, values, strict=True), seed=sweep.base.seed + offset)
+            run = dataclasses.replace(sweep.base, **settings)
+            try:
+                run.validate()
+            except ConfigError as error:
+                raise ConfigError(f"sweep run {settings}: {error}") from None
+            runs.append(run)
+    return runs
+
+
+def static_key(run: TrainConfig) -> tuple:
+    """Runs with equal keys share one compiled program."""
+    key = (run.env, run.reward, run.relabel)
+    return key + ((run.strategy, run.k) if run.relabel == "insert" else ())
+
+
+def group_runs(runs: list[TrainConfig]) -> dict[tuple, list[int]]:
+    groups: dict[tuple, list[int]] = {}
+    for index, run in enumerate(runs):
+        groups.setdefault(static_key(run), []).append(index)
+    return groups
+
+
+def run_settings(run: TrainConfig) -> dict:
+    """The swept settings of a run, with the threshold resolved to the env's default."""
+    names = [*TRACED, *STATIC, "seed"]
+    settings = {name: getattr(run, name) for name in names}
+    if settings["threshold"] is None:
+        settings["threshold"] = env_threshold(run.env)
+    return settings
+
+
+@functools.cache
+def env_threshold(env_name: str) -> float:
+    return make_env(env_name).threshold
+
+
+class SweepProgram:
+    """One compiled, vmapped, sharded program for runs that share their static settings."""
+
+    def __init__(self, runs: list[TrainConfig], devices=None):
+        self.runs = runs
+        self.trainer = Trainer(runs[0])
+        self.devices = list(devices if devices is not None else jax.devices())
+        # Pad with copies of the last run so that every device gets as many runs.
+        self.padded = -len(runs) % len(self.devices)
+        padded_runs = runs + [runs[-1]] * self.padded
+        self.mesh = Mesh(np.array(self.devices), ("runs",))
+        self.sharding = NamedSharding(self.mesh, PartitionSpec("runs"))
+        env = self.trainer.env
+        hparams = [run.hparams(env) for run in padded_runs]
+        self.hparams = self._global(jax.tree.map(lambda *x: np.stack(x), *hparams))
+        self.keys = self._global(np.stack([jax.random.PRNGKey(run.seed) for run in padded_runs]))
+        vmapped_init = jax.vmap(self.trainer.init)
+        self._init = jax.jit(vmapped_init, out_shardings=self.sharding)
+        self.state_shape = jax.eval_shape(vmapped_init, self.keys, self.hparams)
+        self._epoch = jax.jit(
+            jax.vmap(self.trainer.epoch),
+            in_shardings=(self.sharding, self.sharding),
+            out_shardings=(self.sharding, self.sharding),
+            donate_argnums=0,
+        )
+
+    def _global(self, tree):
+        """Host arrays as global arrays sharded over `runs` (each host supplies its part)."""
+        return jax.tree.map(
+            lambda x: jax.make_array_from_callback(x.shape, self.sharding, lambda i: x[i]), tree
+        )
+
+    @property
+    def runs_per_device(self) -> int:
+        return (len(self.runs) + self.padded) // len(self.devices)
+
+    def bytes_per_run(self) -> dict:
+        """Device memory of one run's state: buffer, and networks with optimizer states."""
+
+        def total(tree):
+            leaves = jax.tree.leaves(tree)
+            return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in leaves)
+
+        count = len(self.runs) + self.padded
+        return {
+            "buffer": total(self.state_shape.buffer) // count,
+            "networks_and_optimizers": total(self.state_shape.sac) // count,
+        }
+
+    def check_memory(self, limit_bytes: float | None) -> dict:
+        """Stop with what to shrink when the states of all runs cannot fit a device."""
+        per_run = self.bytes_per_run()
+        # The epoch keeps one extra transient copy of a run's networks and a batch; the
+        # buffer is donated, so it is held once.
+        need = self.runs_per_device * (per_run["buffer"] + 3 * per_run["networks_and_optimizers"])
+        plan = {"runs_per_device": self.runs_per_device, **per_run, "need_bytes": need}
+        if limit_bytes is None:
+            stats = self.devices[0].memory_stats() or {}
+            limit_bytes = stats.get("bytes_limit")
+        if limit_bytes is not None and need > 0.9 * limit_bytes:
+            gib = 2**30
+            raise ConfigError(
+                f"the sweep needs about {need / gib:.1f} GiB per device "
+                f"({self.runs_per_device} runs × {per_run['buffer'] / 2**20:.0f} MiB of buffer "
+                f"+ networks), more than 90% of the {limit_bytes / gib:.1f} GiB a device has: "
+                "run fewer runs per device (more devices, or fewer runs) or lower --buffer-capacity"
+            )
+        return plan
+
+    def init(self):
+        return distinct_buffers(self._init(self.keys, self.hparams))
+
+    def compile(self, state):
+        self._compiled = self._epoch.lower(state, self.hparams).compile()
+
+    def epoch(self, state):
+        state, metrics = self._compiled(state, self.hparams)
+        if jax.process_count() > 1:
+            metrics = multihost_utils.process_allgather(metrics, tiled=True)
+        metrics = {name: np.asarray(value)[: len(self.runs)] for name, value in metrics.items()}
+        return state, metrics
+
+
+def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:
+    """Per setup (all settings but the seed): final and best success over seeds."""
+    by_run: dict[int, list[dict]] = {}
+    for row in rows:
+        by_run.setdefault(row["run"], []).append(row)
+    setups: dict[tuple, list[list[dict]]] = {}
+    for history in by_run.values():
+        settings = {k: v for k, v in history[0].items() if k in (*TRACED, *STATIC)}
+        setups.setdefault(tuple(settings.items()), []).append(history)
+    summary = []
+    for settings, histories in setups.items():
+        final = [h[-1]["eval_success_rate"] for h in histories]
+        best = [max(r["eval_success_rate"] for r in h) for h in histories]
+        first = [next((r["epoch"] for r in h if r["eval_success_rate"] >= target), None)
+                 for h in histories]  # fmt: skip
+        reached = [f for f in first if f is not None]
+        summary.append({
+            **dict(settings),
+            "seeds": len(histories),
+            "final_success_mean": float(np.mean(final)),
+            "final_success_min": float(np.min(final)),
+            "final_success_max": float(np.max(final)),
+            "best_success_mean": float(np.mean(best)),
+            "best_success_min": float(np.min(best)),
+            "best_success_max": float(np.max(best)),
+            f"first_epoch_{int(target * 100)}_mean": float(np.mean(reached)) if reached else None,
+            f"seeds_reaching_{int(target * 100)}": len(reached),
+        })  # fmt: skip
+    return summary
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
+    """Train every run of the sweep; write `results.csv` (run × epoch) and `summary.csv`."""
+    runs = expand(sweep)
+    groups = group_runs(runs)
+    devices = jax.devices()[: sweep.devices] if sweep.devices else jax.devices()
+    if sweep.devices and sweep.devices > len(jax.devices()):
+        raise ConfigError(f"--devices {sweep.devices}: only {len(jax.devices())} are available")
+    is_main = jax.process_index() == 0
+    out = Path(sweep.base.out_dir) / (sweep.name or time.strftime("sweep-%Y%m%d-%H%M%S"))
+    limit = sweep.memory_limit_gb * 2**30 if sweep.memory_limit_gb else None
+    programs = [(key, SweepProgram([runs[i] for i in idx], devices), idx)
+                for key, idx in groups.items()]  # fmt: skip
+    plans = [program.check_memory(limit) for _, program, _ in programs]  # before any compile
+    print_fn(f"sweep of {len(runs)} runs in {len(programs)} compiled program(s) on "
+             f"{len(devices)} device(s): " + "; ".join(
+                 f"{dict(zip(('env', 'reward', 'relabel', 'strategy', 'k'), key, strict=False))}"
+                 f" × {len(idx)} runs" for key, _, idx in programs))  # fmt: skip
+    if is_main:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "sweep.json").write_text(json.dumps({
+            "base": config_to_json(sweep.base), "grid": list(sweep.grid), "seeds": sweep.seeds,
+            "runs": [run_settings(r) for r in runs], "memory_plan": plans, **provenance(),
+        }, indent=2) + "\n")  # fmt: skip
+
+    rows: list[dict] = []
+    timings = []
+    base = sweep.base
+    for key, program, indices in programs:
+        state = program.init()
+        start = time.perf_counter()
+        program.compile(state)
+        compile_s = time.perf_counter() - start
+        print_fn(f"program {key}: {len(indices)} runs (+{program.padded} padding), "
+                 f"compiled in {compile_s:.1f} s")  # fmt: skip
+        train_s = 0.0
+        for epoch in range(1, base.epochs + 1):
+            start = time.perf_counter()
+            state, metrics = program.epoch(state)
+            seconds = time.perf_counter() - start
+            train_s += seconds
+            for position, index in enumerate(indices):
+                rows.append({
+                    "run": index, **run_settings(runs[index]), "epoch": epoch,
+                    **{name: float(value[position]) for name, value in metrics.items()},
+                    "epoch_seconds": seconds,
+                })  # fmt: skip
+            success = metrics["eval_success_rate"]
+            updates = len(indices) * base.cycles * base.updates / seconds
+            print_fn(f"  epoch {epoch:3d}/{base.epochs}  success mean {success.mean():6.1%} "
+                     f"min {success.min():6.1%} max {success.max():6.1%}  {seconds:6.1f} s  "
+                     f"{updates:,.0f} updates/s summed")  # fmt: skip
+            if is_main:
+                write_csv(out / "results.csv", rows)
+        timings.append({"program": list(key), "runs": len(indices), "compile_s": compile_s,
+                        "train_s": train_s, "seconds_per_epoch": train_s / base.epochs})  # fmt: skip
+    summary = summarize_setups(rows)
+    if is_main:
+        write_csv(out / "summary.csv", summary)
+        (out / "timings.json").write_text(json.dumps(timings, indent=2) + "\n")
+    return {"dir": str(out), "rows": rows, "summary": summary, "timings": timings}
