@@ -1,4 +1,9 @@
-"""PandaReach in MJX: panda-gym's PandaReach with the grasp target as end effector."""
+"""PandaReach in MJX: panda-gym's PandaReach-v3 task on our own Panda MJCF.
+
+On CPU, jaxlib 0.10's new XLA fusion emitters run MJX about 100x slower than
+XLA_FLAGS=--xla_cpu_use_fusion_emitters=false (measured: mjx.step 10 ms vs 0.9 ms);
+set that flag before jax starts when running this env on CPU.
+"""
 
 from __future__ import annotations
 
@@ -16,18 +21,27 @@ from envs.base import GoalEnv
 MODEL_PATH = Path(__file__).parent / "assets" / "panda.xml"
 CONTROLS = ("ee", "joints")
 NEUTRAL = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
-# Hand pointing down: grasp-frame axes x -> +x, y -> -y, z -> -z (panda-gym's IK target).
-DOWN = np.diag([1.0, -1.0, -1.0])
+# Hand pointing down, as panda-gym's IK target: grasp-frame x -> +x, y -> -y, z -> -z.
+DOWN = np.diag([1.0, -1.0, -1.0]).astype(np.float32)
+
+
+def _rotz(angle: jax.Array) -> jax.Array:
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack(
+        [jnp.stack([c, -s, zero]), jnp.stack([s, c, zero]), jnp.stack([zero, zero, one])]
+    )
 
 
 class PandaReach(GoalEnv):
     """Franka Panda whose grasp target must reach a goal in a 0.3 m box above the table.
 
-    Observation (9): ee position, ee linear velocity, desired goal. Achieved goal =
-    ee position. One env step is 20 MuJoCo steps of 2 ms under position servos.
-    control "ee": action (3) x 0.05 m moves the ee target; damped least-squares IK
-    (hand pointing down) turns it into joint targets. control "joints": action (7)
-    x 0.05 rad moves the joint targets from the current angles.
+    Observation (9): ee position, ee linear velocity, desired goal; achieved goal =
+    ee position. One env step = 20 MuJoCo steps of 2 ms under position servos.
+    control "ee": action (3) x 0.05 m moves the ee target from the current ee
+    position; damped least-squares IK (hand pointing down) gives the joint targets.
+    control "joints": action (7) x 0.05 rad moves the joint targets from the current
+    angles. Episodes are 50 steps and never end early.
     """
 
     goal_size = 3
@@ -38,10 +52,9 @@ class PandaReach(GoalEnv):
     joint_step = 0.05  # rad per unit action
     goal_low = (-0.15, -0.15, 0.0)
     goal_high = (0.15, 0.15, 0.3)
-    ik_iterations = 3
-    ik_damping = 1e-2  # lambda of the damped least squares, in residual units (m, rad)
-    ik_rot_weight = 0.5
-    unroll = False  # orientation residual (rad) weighed against position (m)
+    ik_iterations = 3  # from the current angles a 0.05 m move converges in 2-3
+    ik_damping = 1e-2  # lambda of the damped least squares (residual units: m, rad)
+    ik_rot_weight = 0.5  # weight of the orientation residual (rad) against position (m)
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         super().__init__(reward_type, threshold)
@@ -50,11 +63,40 @@ class PandaReach(GoalEnv):
         self.control = control
         self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
         self.model = mjx.put_model(self.mj_model)
-        self._data0 = mjx.make_data(self.model)
-        self._site = self.mj_model.site("grasp").id
         self._low = jnp.asarray(self.mj_model.jnt_range[:, 0], jnp.float32)
         self._high = jnp.asarray(self.mj_model.jnt_range[:, 1], jnp.float32)
         self._neutral = jnp.asarray(NEUTRAL, jnp.float32)
+        self._chain = self._read_chain(self.mj_model, self.mj_model.site("grasp").id)
+
+    @staticmethod
+    def _read_chain(m: mujoco.MjModel, site: int):
+        """Fixed transforms from the world to `site`, and the qpos index after each.
+
+        The arm is a serial chain of hinges at body origins about local z, so a few
+        3x3 products give the site pose: a much smaller graph than mjx.kinematics
+        (which computes every body, geom and site), so IK compiles and runs faster.
+        """
+        bodies, body = [], m.site_bodyid[site]
+        while body != 0:
+            bodies.append(body)
+            body = m.body_parentid[body]
+        links = []
+        for body in reversed(bodies):
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, m.body_quat[body])
+            joint = None
+            if m.body_jntnum[body]:
+                joint = m.body_jntadr[body]
+                assert m.body_jntnum[body] == 1 and m.jnt_type[joint] == mujoco.mjtJoint.mjJNT_HINGE
+                assert np.allclose(m.jnt_axis[joint], (0, 0, 1)) and np.allclose(
+                    m.jnt_pos[joint], 0
+                )
+                joint = int(m.jnt_qposadr[joint])
+            links.append((m.body_pos[body].copy(), rot.reshape(3, 3), joint))
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.site_quat[site])
+        # float64 numpy constants: jax computes in float32 unless x64 is on.
+        return links, (m.site_pos[site].copy(), rot.reshape(3, 3))
 
     @property
     def observation_size(self) -> int:
@@ -65,14 +107,15 @@ class PandaReach(GoalEnv):
         return 3 if self.control == "ee" else 7
 
     def reset(self, rng: jax.Array) -> State:
-        goal = jax.random.uniform(
-            rng, (3,), minval=jnp.asarray(self.goal_low), maxval=jnp.asarray(self.goal_high)
-        )
+        low, high = jnp.asarray(self.goal_low), jnp.asarray(self.goal_high)
+        goal = jax.random.uniform(rng, (3,), minval=low, maxval=high)
         return self.reset_to(self._neutral, goal)
 
     def reset_to(self, qpos: jax.Array, goal: jax.Array) -> State:
-        """The state at rest at joint angles `qpos` (servos holding them) with this goal."""
-        data = self._data0.replace(
+        """The state at rest at joint angles `qpos`, servos holding them, with this goal."""
+        # The goal is the mocap target's position: it lives in the MJX state, as
+        # Reacher's target does, and shows in renders.
+        data = mjx.make_data(self.model).replace(
             qpos=qpos, qvel=jnp.zeros_like(qpos), ctrl=qpos, mocap_pos=goal[None]
         )
         data = mjx.forward(self.model, data)
@@ -89,50 +132,49 @@ class PandaReach(GoalEnv):
         else:
             ctrl = data.qpos + self.joint_step * action
         data = data.replace(ctrl=jnp.clip(ctrl, self._low, self._high))
-        if self.unroll:
-            for _ in range(self.n_substeps):
-                data = mjx.step(self.model, data)
-        else:
-            data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.model, d), data)
+        # A loop, not 20 unrolled steps: same run time, far shorter compile on CPU.
+        data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.model, d), data)
         obs = self._observation(data)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
     def _site_pose(self, qpos: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Grasp-site world position (3) and rotation matrix (3, 3) at joint angles `qpos`."""
-        data = mjx.kinematics(self.model, self._data0.replace(qpos=qpos))
-        return data.site_xpos[self._site], data.site_xmat[self._site]
+        links, (site_pos, site_rot) = self._chain
+        pos, rot = jnp.zeros(3, qpos.dtype), jnp.eye(3, dtype=qpos.dtype)
+        for body_pos, body_rot, joint in links:
+            pos = pos + rot @ body_pos
+            rot = rot @ body_rot
+            if joint is not None:
+                rot = rot @ _rotz(qpos[joint])
+        return pos + rot @ site_pos, rot @ site_rot
 
     def _inverse_kinematics(self, target: jax.Array, qpos: jax.Array) -> jax.Array:
         """Joint angles putting the grasp site at `target` with the hand pointing down.
 
         Gauss-Newton with damped least squares from the current angles, a fixed number
         of iterations (no while loop). Seven joints for six residuals: the minimum-norm
-        step keeps the redundant elbow motion small.
+        step keeps the redundant (elbow) motion small.
         """
 
         def residual(q):
             pos, rot = self._site_pose(q)
-            # 0.5 sum_i R_i x D_i: rotation vector (sin-scaled) taking R onto DOWN, in world axes.
+            # 0.5 sum_i r_i x d_i over the frame axes: the rotation vector (sin-scaled)
+            # that turns the hand onto DOWN, in world axes.
             rot_err = 0.5 * jnp.sum(jnp.cross(rot.T, DOWN.T), axis=0)
-            return jnp.concatenate([pos - target, self.ik_rot_weight * rot_err])
+            r = jnp.concatenate([pos - target, self.ik_rot_weight * rot_err])
+            return r, r
 
         def update(_, q):
-            r = residual(q)
-            jac = jax.jacfwd(residual)(q)  # (6, 7)
+            jac, r = jax.jacfwd(residual, has_aux=True)(q)  # (6, 7), (6,)
             lhs = jac @ jac.T + self.ik_damping**2 * jnp.eye(6)
             return jnp.clip(q - jac.T @ jnp.linalg.solve(lhs, r), self._low, self._high)
 
-        if self.unroll:
-            q = qpos
-            for i in range(self.ik_iterations):
-                q = update(i, q)
-            return q
         return jax.lax.fori_loop(0, self.ik_iterations, update, qpos)
 
     def _observation(self, data: mjx.Data) -> jax.Array:
-        # Fresh kinematics at the new qpos (after mjx.step, data.site_xpos lags one substep);
-        # the jvp along qvel gives the site's linear velocity.
+        # From the new qpos: after mjx.step, data.site_xpos is one substep old. The jvp
+        # along qvel gives the site's linear velocity.
         pos, vel = jax.jvp(lambda q: self._site_pose(q)[0], (data.qpos,), (data.qvel,))
         return jnp.concatenate([pos, vel, data.mocap_pos[0]])
 

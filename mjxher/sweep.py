@@ -294,8 +294,10 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
                      f"{updates:,.0f} updates/s summed")  # fmt: skip
             if is_main:
                 write_csv(out / "results.csv", rows)
-        timings.append({"program": list(key), "runs": len(indices), "compile_s": compile_s,
-                        "train_s": train_s, "seconds_per_epoch": train_s / base.epochs})  # fmt: skip
+        timings.append({
+            "program": list(key), "runs": len(indices), "compile_s": compile_s,
+            "train_s": train_s, "seconds_per_epoch": train_s / base.epochs,
+        })  # fmt: skip
     summary = summarize_setups(rows)
     if is_main:
         write_csv(out / "summary.csv", summary)

@@ -12,20 +12,25 @@
   reaching needs none and MJX then skips collision detection.
   Gravity is on and cancelled by `gravcomp` on every moving body, so the arm
   holds any pose with ctrl = qpos and position tracking has no sag.
-  Actuators: position servos, ctrlrange = joint range. kp and kv are set per joint
-  from the joint-space inertia at the neutral pose (armature included) for a
-  critically damped servo with natural frequency near 150 rad/s: a target step
-  is 98 % tracked within one env step (20 x 2 ms = 0.04 s).
+  Joint limits: kept as joint ranges, but enforced by clipping the servo targets
+  (ctrlrange = range) instead of by limit constraints (flag limit="disable"): the
+  stiff, overdamped servos never carry a joint noticeably past its target, and
+  with no constraint at all MJX skips its constraint solver.
+  Actuators: position servos. Per joint kp = M_ii w^2 and kv = 2 zeta M_ii w, with
+  M_ii the joint-space inertia at the neutral pose (armature included), w = 200
+  rad/s, zeta = 1.2: a 0.05 m ee step is tracked to within about 1 mm within one
+  env step (20 x 2 ms = 0.04 s), with no overshoot to speak of.
   Integrator: implicitfast. The servo damping kv is large next to the wrist's
   small inertia, which explicit (semi-implicit) Euler would only integrate stably
   for kv * dt / M < 2; implicitfast treats the velocity terms (kv, joint damping)
-  implicitly, so it is stable for any kv. The stiffness kp stays explicit, which
-  is fine as omega * dt = 150 * 0.002 = 0.3.
+  implicitly, so it is stable for any kv. The stiffness kp stays explicit: the
+  fastest coupled mode, sqrt(max eig M^-1 Kp), is at most 800 rad/s over the
+  reference poses (omega dt = 1.6 < 2) and heavily overdamped.
 -->
 <mujoco model="mjxher_panda">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="0.002" gravity="0 0 -9.81" integrator="implicitfast">
-    <flag contact="disable"/>
+    <flag contact="disable" limit="disable"/>
   </option>
   <default>
     <!-- armature: reflected rotor inertia; it also keeps the wrist's inertia from vanishing -->
@@ -96,13 +101,13 @@
     </body>
   </worldbody>
   <actuator>
-    <position name="joint1" joint="joint1" ctrlrange="-2.8973 2.8973" kp="50000" kv="660"/>
-    <position name="joint2" joint="joint2" ctrlrange="-1.7628 1.7628" kp="60000" kv="780"/>
-    <position name="joint3" joint="joint3" ctrlrange="-2.8973 2.8973" kp="35000" kv="470"/>
-    <position name="joint4" joint="joint4" ctrlrange="-3.0718 -0.0698" kp="25000" kv="340"/>
-    <position name="joint5" joint="joint5" ctrlrange="-2.8973 2.8973" kp="3000" kv="38"/>
-    <position name="joint6" joint="joint6" ctrlrange="-0.0175 3.7525" kp="3500" kv="46"/>
-    <position name="joint7" joint="joint7" ctrlrange="-2.8973 2.8973" kp="2500" kv="32"/>
+    <position name="joint1" joint="joint1" ctrlrange="-2.8973 2.8973" kp="88000" kv="1060"/>
+    <position name="joint2" joint="joint2" ctrlrange="-1.7628 1.7628" kp="104000" kv="1250"/>
+    <position name="joint3" joint="joint3" ctrlrange="-2.8973 2.8973" kp="63000" kv="760"/>
+    <position name="joint4" joint="joint4" ctrlrange="-3.0718 -0.0698" kp="45000" kv="540"/>
+    <position name="joint5" joint="joint5" ctrlrange="-2.8973 2.8973" kp="5100" kv="61"/>
+    <position name="joint6" joint="joint6" ctrlrange="-0.0175 3.7525" kp="6200" kv="74"/>
+    <position name="joint7" joint="joint7" ctrlrange="-2.8973 2.8973" kp="4300" kv="51"/>
   </actuator>
   <keyframe>
     <key name="neutral" qpos="0 0.41 0 -1.85 0 2.26 0.79" ctrl="0 0.41 0 -1.85 0 2.26 0.79"/>
