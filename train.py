@@ -1,8 +1,9 @@
-"""Command line of mjxher: `python train.py [quick|report] [--option value ...]`.
+"""Command line of mjxher: `python train.py [quick|report|sweep] [--option value ...]`.
 
 With no subcommand it runs `quick`: a short run that reaches a high success
 rate on a CPU in a few minutes. `report` starts from the report's protocol and
-settings. Every option of either is listed by `python train.py report --help`.
+settings; `sweep` trains a grid of runs in one compiled program. Each
+subcommand's `--help` lists every option.
 """
 
 from __future__ import annotations
@@ -14,9 +15,12 @@ from typing import Annotated
 import tyro
 
 from mjxher.config import ConfigError, TrainConfig
+from mjxher.sweep import SweepConfig
 
 REPORT = TrainConfig()
-QUICK = dataclasses.replace(REPORT, epochs=5, cycles=20, eval_episodes=200, threshold=0.05)
+# The report's protocol for 3 epochs: on a 2-core CPU about 3 minutes after a
+# minute of compiling; the sparse Reacher is near 100% success from epoch 2.
+QUICK = dataclasses.replace(REPORT, epochs=3, eval_episodes=200)
 
 Command = (
     Annotated[
@@ -31,17 +35,28 @@ Command = (
             "report", default=REPORT, description="The report's protocol and settings."
         ),
     ]
+    | Annotated[
+        SweepConfig,
+        tyro.conf.subcommand(
+            "sweep",
+            default=SweepConfig(),
+            description="A grid of runs (settings × seeds) trained together, e.g. "
+            "`sweep --grid strategy=final,kfinal,future k=1,2,4,8 --seeds 5`.",
+        ),
+    ]
 )
 
 
 def main(argv: list[str] | None = None) -> int:
     config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
     try:
+        if isinstance(config, SweepConfig):
+            return sweep_main(config)
         config.validate()
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    from mjxher.run import train  # imports jax and MuJoCo only once the settings are valid
+    from mjxher.run import train
 
     summary = train(config)
     best = summary["best_success_rate"]
@@ -51,6 +66,25 @@ def main(argv: list[str] | None = None) -> int:
         f"{summary['compile_seconds']:.1f} s, results in {summary['run_dir']}"
     )
     return 0 if summary["status"] == "finished" else 130
+
+
+def sweep_main(sweep: SweepConfig) -> int:
+    from mjxher.sweep import expand, run_sweep
+
+    expand(sweep)  # every run validated before anything is compiled
+    if sweep.distributed:
+        import jax
+
+        jax.distributed.initialize()
+    result = run_sweep(sweep)
+    print(f"done: {len(result['summary'])} setups, results in {result['dir']}")
+    for row in result["summary"]:
+        print(
+            f"  {row['strategy']:>7} k={row['k']} alpha={row['alpha']} lr={row['learning_rate']}"
+            f"  final {row['final_success_mean']:6.1%} [{row['final_success_min']:.0%}, "
+            f"{row['final_success_max']:.0%}]  best {row['best_success_mean']:6.1%}"
+        )
+    return 0
 
 
 if __name__ == "__main__":

@@ -16,9 +16,11 @@ import itertools
 import json
 import time
 from pathlib import Path
+from typing import Annotated
 
 import jax
 import numpy as np
+import tyro
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
@@ -38,7 +40,7 @@ STATIC = {"env": str, "reward": str, "relabel": str}
 class SweepConfig:
     """A grid of runs trained together; every other option is the base run's."""
 
-    base: TrainConfig = TrainConfig()
+    base: Annotated[TrainConfig, tyro.conf.arg(name="")] = TrainConfig()
     """The settings every run starts from."""
     grid: tuple[str, ...] = ()
     """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, env,
@@ -51,6 +53,9 @@ class SweepConfig:
     """Device memory to plan with, per device (default: what the device reports)."""
     name: str | None = None
     """Sweep directory name under the base out-dir (default: sweep and a timestamp)."""
+    distributed: bool = False
+    """Call jax.distributed.initialize() first: one process per host, the coordinator
+    and process ids from the environment or cluster as JAX documents."""
 
 
 def parse_grid(grid: tuple[str, ...]) -> dict[str, list]:

@@ -1,0 +1,127 @@
+"""Sweeps: grids, one program per static setting, exactness against single runs, sharding."""
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjxher import ConfigError, TrainConfig
+from mjxher.run import train
+from mjxher.sweep import SweepConfig, SweepProgram, expand, group_runs, parse_grid, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = TrainConfig(
+    epochs=1, cycles=2, episodes=4, steps=10, updates=4, batch_size=32, eval_episodes=8,
+    buffer_capacity=2_000, hidden_sizes=(32, 32), checkpoint=False,
+)  # fmt: skip
+COMPARED = ["eval_success_rate", "eval_return", "eval_final_distance", "critic_loss",
+            "actor_loss", "q_mean", "entropy", "train_success_rate"]  # fmt: skip
+
+
+def test_grid_is_the_cartesian_product_times_seeds():
+    sweep = SweepConfig(base=TINY, grid=("strategy=final,future", "k=1,2,4", "alpha=0.05,0.1"),
+                        seeds=3)  # fmt: skip
+    runs = expand(sweep)
+    assert len(runs) == 2 * 3 * 2 * 3
+    assert {(r.strategy, r.k, r.alpha, r.seed) for r in runs} == {
+        (s, k, a, seed) for s in ("final", "future") for k in (1, 2, 4) for a in (0.05, 0.1)
+        for seed in (0, 1, 2)
+    }  # fmt: skip
+    assert len(group_runs(runs)) == 1  # all traced: one program
+
+
+def test_static_settings_split_programs():
+    runs = expand(SweepConfig(base=TINY, grid=("relabel=sample,insert", "strategy=final,future")))
+    groups = group_runs(runs)
+    # sample mode shares a program; insert mode needs one per strategy (copies differ)
+    assert sorted(len(v) for v in groups.values()) == [1, 1, 2]
+
+
+@pytest.mark.parametrize(
+    "grid, message",
+    [(("k=1,x",), "are not ints"), (("depth=3",), "cannot sweep 'depth'"),
+     (("k",), "name=v1,v2"), (("k=-1,2",), "--k must be >= 0")],
+)  # fmt: skip
+def test_bad_grids_are_refused(grid, message):
+    with pytest.raises(ConfigError, match=message):
+        expand(SweepConfig(base=TINY, grid=grid))
+
+
+def test_memory_plan_refuses_what_cannot_fit_and_names_what_to_shrink():
+    big = dataclasses.replace(TINY, buffer_capacity=1_000_000)
+    program = SweepProgram(expand(SweepConfig(base=big, seeds=4)))
+    plan = program.check_memory(limit_bytes=10 * 2**30)
+    episodes = 1_000_000 // TINY.steps  # float32 obs and actions, two int32 counters
+    assert plan["buffer"] == 4 * episodes * ((TINY.steps + 1) * 10 + TINY.steps * 2) + 8
+    with pytest.raises(ConfigError, match="fewer runs per device.*--buffer-capacity"):
+        program.check_memory(limit_bytes=100 * 2**20)
+
+
+@pytest.fixture(scope="module")
+def sweep_result(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep")
+    sweep = SweepConfig(base=dataclasses.replace(TINY, out_dir=out),
+                        grid=("strategy=future,final", "alpha=0.05,0.2"), name="s")  # fmt: skip
+    return sweep, run_sweep(sweep, print_fn=lambda *_: None)
+
+
+def test_sweep_row_equals_the_single_run_with_its_settings(sweep_result, tmp_path):
+    sweep, result = sweep_result
+    runs = expand(sweep)
+    for index in (0, 3):
+        run = dataclasses.replace(runs[index], out_dir=tmp_path, run_name=f"single{index}")
+        train(run, print_fn=lambda *_: None, tensorboard=False)
+        single = json.loads((tmp_path / f"single{index}" / "metrics.jsonl").read_text())
+        row = next(r for r in result["rows"] if r["run"] == index)
+        for name in COMPARED:
+            # vmapped and unbatched matmuls round differently; the difference stays at
+            # float32 rounding over these few updates.
+            np.testing.assert_allclose(row[name], single[name], rtol=2e-4, atol=2e-5, err_msg=name)
+
+
+def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
+    sweep, result = sweep_result
+    out = Path(result["dir"])
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    for column in ("run", "strategy", "k", "alpha", "learning_rate", "gamma", "tau", "threshold",
+                   "seed", "epoch", "eval_success_rate"):  # fmt: skip
+        assert column in header
+    summary = (out / "summary.csv").read_text().splitlines()
+    assert len(summary) == 1 + 4 and "final_success_mean" in summary[0]
+    assert "first_epoch_90_mean" in summary[0]
+
+
+SHARDED_SCRIPT = """
+import dataclasses, json, sys
+from mjxher import TrainConfig
+from mjxher.sweep import SweepConfig, run_sweep
+base = TrainConfig(**json.loads(sys.argv[1]), out_dir=sys.argv[2])
+results = {}
+for devices in (4, 1):
+    sweep = SweepConfig(base=base, grid=("strategy=future,final,kfinal",), devices=devices,
+                        name=f"d{devices}")
+    results[devices] = run_sweep(sweep, print_fn=lambda *_: None)["rows"]
+print(json.dumps(results))
+"""
+
+
+def test_sharded_sweep_equals_unsharded(tmp_path):
+    """Three runs over four CPU devices (one padding run) against one device."""
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4",
+           "PYTHONPATH": str(ROOT), "JAX_PLATFORMS": "cpu"}  # fmt: skip
+    settings = {k: v for k, v in dataclasses.asdict(TINY).items() if k != "out_dir"}
+    out = subprocess.run(
+        [sys.executable, "-c", SHARDED_SCRIPT, json.dumps(settings), str(tmp_path)],
+        env=env, capture_output=True, text=True, cwd=ROOT, check=True,
+    )  # fmt: skip
+    results = json.loads(out.stdout.strip().splitlines()[-1])
+    sharded, single = results["4"], results["1"]
+    assert len(sharded) == len(single) == 3
+    for a, b in zip(sharded, single, strict=True):
+        for name in COMPARED:
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-5, atol=1e-6, err_msg=name)
