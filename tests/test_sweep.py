@@ -12,7 +12,7 @@ import pytest
 
 from mjxher import ConfigError, TrainConfig
 from mjxher.run import train
-from mjxher.sweep import SweepConfig, SweepProgram, expand, group_runs, parse_grid, run_sweep
+from mjxher.sweep import SweepConfig, SweepProgram, expand, group_runs, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = TrainConfig(
