@@ -75,7 +75,11 @@ def sweep_main(sweep: SweepConfig) -> int:
     if sweep.distributed:
         import jax
 
-        jax.distributed.initialize()
+        jax.distributed.initialize(
+            coordinator_address=sweep.coordinator_address,
+            num_processes=sweep.num_processes,
+            process_id=sweep.process_id,
+        )
     result = run_sweep(sweep)
     print(f"done: {len(result['summary'])} setups, results in {result['dir']}")
     for row in result["summary"]:

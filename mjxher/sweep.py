@@ -54,8 +54,14 @@ class SweepConfig:
     name: str | None = None
     """Sweep directory name under the base out-dir (default: sweep and a timestamp)."""
     distributed: bool = False
-    """Call jax.distributed.initialize() first: one process per host, the coordinator
-    and process ids from the environment or cluster as JAX documents."""
+    """Call jax.distributed.initialize() first (one process per host); on a cluster JAX
+    detects (SLURM, Open MPI, ...) the next three may stay unset."""
+    coordinator_address: str | None = None
+    """host:port of process 0, for jax.distributed.initialize."""
+    num_processes: int | None = None
+    """Number of processes (hosts), for jax.distributed.initialize."""
+    process_id: int | None = None
+    """This process's id in [0, num_processes), for jax.distributed.initialize."""
 
 
 def parse_grid(grid: tuple[str, ...]) -> dict[str, list]:
