@@ -1,0 +1,75 @@
+"""Training throughput against the number of vmapped runs R: one sweep program per R.
+
+    python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 --out results/train
+
+Prints and writes (JSON + Markdown) compile seconds, seconds per epoch, summed
+updates/s and env steps/s, the projected seconds of a 40-epoch report run, and the
+peak device memory. Settings are the report's unless overridden with `--base.*`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+import tyro
+
+from benchmarks.common import device_info, peak_memory_bytes, write_results
+from mjxher.config import TrainConfig
+from mjxher.sweep import SweepConfig, SweepProgram, expand
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    base: TrainConfig = TrainConfig(checkpoint=False)
+    """The run that is replicated R times (seeds 0..R-1)."""
+    runs: tuple[int, ...] = (1, 8, 32, 128, 512)
+    """Numbers of vmapped runs."""
+    epochs: int = 2
+    """Timed epochs per R (after one untimed warm-up epoch)."""
+    out: Path = Path("results/train_throughput")
+    """Output path stem (.json and .md are written)."""
+
+
+def measure(base: TrainConfig, runs: int, epochs: int) -> dict:
+    program = SweepProgram(expand(SweepConfig(base=base, seeds=runs)))
+    plan = program.check_memory(None)
+    state = program.init()
+    start = time.perf_counter()
+    program.compile(state)
+    compile_s = time.perf_counter() - start
+    state, _ = program.epoch(state)  # warm-up
+    start = time.perf_counter()
+    for _ in range(epochs):
+        state, metrics = program.epoch(state)
+    jax.block_until_ready(state)
+    seconds = (time.perf_counter() - start) / epochs
+    return {
+        "runs": runs,
+        "compile_s": compile_s,
+        "seconds_per_epoch": seconds,
+        "updates_per_s": runs * base.cycles * base.updates / seconds,
+        "env_steps_per_s": runs * base.cycles * base.episodes * base.steps / seconds,
+        "report_run_s": seconds * 40,
+        "state_mib_per_device": plan["need_bytes"] / 2**20,
+        "peak_mib": (peak_memory_bytes() or 0) / 2**20,
+        "success_mean": float(metrics["eval_success_rate"].mean()),
+    }
+
+
+def main(args: Args) -> None:
+    rows = []
+    for runs in args.runs:
+        row = measure(args.base, runs, args.epochs)
+        print(row, flush=True)
+        rows.append(row)
+    columns = ["runs", "seconds_per_epoch", "updates_per_s", "env_steps_per_s", "report_run_s",
+               "compile_s", "state_mib_per_device", "peak_mib"]  # fmt: skip
+    meta = {**device_info(), "base": {k: str(v) for k, v in dataclasses.asdict(args.base).items()}}
+    write_results(args.out, rows, columns, meta)
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
