@@ -80,7 +80,11 @@ def sweep_main(sweep: SweepConfig) -> int:
             num_processes=sweep.num_processes,
             process_id=sweep.process_id,
         )
-    result = run_sweep(sweep)
+    try:
+        result = run_sweep(sweep)
+    except KeyboardInterrupt:
+        print("interrupted: the finished epochs are in the sweep's results.csv", file=sys.stderr)
+        return 130
     print(f"done: {len(result['summary'])} setups, results in {result['dir']}")
     for row in result["summary"]:
         print(

@@ -48,12 +48,13 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
     hp = trainer.config.hparams(trainer.env)
     checkpointer = Checkpointer(run_dir / "checkpoints", enabled=config.checkpoint)
     state = distinct_buffers(jax.jit(trainer.init)(jax.random.PRNGKey(config.seed), hp))
-    history = _read_history(run_dir)
+    history = []
     restored = checkpointer.restore_latest(state)
     if restored is not None:
         state = restored
-        history = history[: int(state.epoch)]
+        history = _read_history(run_dir)[: int(state.epoch)]
         print_fn(f"resumed {run_dir} at epoch {int(state.epoch)}")
+    _rewrite_metrics(run_dir, history)  # drops rows of epochs that no checkpoint holds
 
     print_fn(
         f"compiling one epoch of {config.env} ({trainer.env.reward_type}, {config.strategy}, "
@@ -112,6 +113,16 @@ def progress_line(row: dict, epochs: int) -> str:
         f"  alpha {row['entropy_coefficient']:.3f}  {row['epoch_seconds']:6.1f} s"
         f"  {row['env_steps_per_s']:,.0f} steps/s"
     )
+
+
+def _rewrite_metrics(run_dir: Path, history: list[dict]) -> None:
+    for name in ("metrics.jsonl", "metrics.csv"):
+        (run_dir / name).unlink(missing_ok=True)
+    if history:
+        writer = MetricsWriter(run_dir, tensorboard=False)
+        for row in history:
+            writer.write(row)
+        writer.close()
 
 
 def _read_history(run_dir: Path) -> list[dict]:
