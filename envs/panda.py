@@ -1,8 +1,8 @@
 """PandaReach in MJX: panda-gym's PandaReach-v3 task on our own Panda MJCF.
 
-On CPU, jaxlib 0.10's new XLA fusion emitters run MJX about 100x slower than
-XLA_FLAGS=--xla_cpu_use_fusion_emitters=false (measured: mjx.step 10 ms vs 0.9 ms);
-set that flag before jax starts when running this env on CPU.
+On CPU, jaxlib 0.10's new XLA fusion emitters run MJX 10-2000x slower than with
+XLA_FLAGS=--xla_cpu_use_fusion_emitters=false (measured on 2 cores: mjx.step 10 ms
+vs 0.9 ms, a 16-env step of this env 10 s vs 5 ms); set it before the first compile.
 """
 
 from __future__ import annotations
@@ -23,6 +23,9 @@ CONTROLS = ("ee", "joints")
 NEUTRAL = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
 # Hand pointing down, as panda-gym's IK target: grasp-frame x -> +x, y -> -y, z -> -z.
 DOWN = np.diag([1.0, -1.0, -1.0]).astype(np.float32)
+# Full float32 products: on GPU, default-precision f32 matmuls may run as TF32 (10-bit
+# mantissa), which would cost the FK its sub-millimetre accuracy.
+HIGHEST = jax.lax.Precision.HIGHEST
 
 
 def _rotz(angle: jax.Array) -> jax.Array:
@@ -52,7 +55,9 @@ class PandaReach(GoalEnv):
     joint_step = 0.05  # rad per unit action
     goal_low = (-0.15, -0.15, 0.0)
     goal_high = (0.15, 0.15, 0.3)
-    ik_iterations = 3  # from the current angles a 0.05 m move converges in 2-3
+    # 3: over random 0.05 m moves from poses in the goal box, the IK's position error is
+    # 1e-7 m median, 5e-5 m at the 99th percentile (mm only at the edge of reach).
+    ik_iterations = 3
     ik_damping = 1e-2  # lambda of the damped least squares (residual units: m, rad)
     ik_rot_weight = 0.5  # weight of the orientation residual (rad) against position (m)
 
@@ -143,11 +148,12 @@ class PandaReach(GoalEnv):
         links, (site_pos, site_rot) = self._chain
         pos, rot = jnp.zeros(3, qpos.dtype), jnp.eye(3, dtype=qpos.dtype)
         for body_pos, body_rot, joint in links:
-            pos = pos + rot @ body_pos
-            rot = rot @ body_rot
+            pos = pos + jnp.matmul(rot, body_pos, precision=HIGHEST)
+            rot = jnp.matmul(rot, body_rot, precision=HIGHEST)
             if joint is not None:
-                rot = rot @ _rotz(qpos[joint])
-        return pos + rot @ site_pos, rot @ site_rot
+                rot = jnp.matmul(rot, _rotz(qpos[joint]), precision=HIGHEST)
+        site = jnp.matmul(rot, site_pos, precision=HIGHEST)
+        return pos + site, jnp.matmul(rot, site_rot, precision=HIGHEST)
 
     def _inverse_kinematics(self, target: jax.Array, qpos: jax.Array) -> jax.Array:
         """Joint angles putting the grasp site at `target` with the hand pointing down.
@@ -167,8 +173,9 @@ class PandaReach(GoalEnv):
 
         def update(_, q):
             jac, r = jax.jacfwd(residual, has_aux=True)(q)  # (6, 7), (6,)
-            lhs = jac @ jac.T + self.ik_damping**2 * jnp.eye(6)
-            return jnp.clip(q - jac.T @ jnp.linalg.solve(lhs, r), self._low, self._high)
+            lhs = jnp.matmul(jac, jac.T, precision=HIGHEST) + self.ik_damping**2 * jnp.eye(6)
+            dq = jnp.matmul(jac.T, jnp.linalg.solve(lhs, r), precision=HIGHEST)
+            return jnp.clip(q - dq, self._low, self._high)
 
         return jax.lax.fori_loop(0, self.ik_iterations, update, qpos)
 

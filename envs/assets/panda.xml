@@ -18,8 +18,8 @@
   with no constraint at all MJX skips its constraint solver.
   Actuators: position servos. Per joint kp = M_ii w^2 and kv = 2 zeta M_ii w, with
   M_ii the joint-space inertia at the neutral pose (armature included), w = 200
-  rad/s, zeta = 1.2: a 0.05 m ee step is tracked to within about 1 mm within one
-  env step (20 x 2 ms = 0.04 s), with no overshoot to speak of.
+  rad/s, zeta = 1.2: a 0.05 m ee target step is reached to within about 1 mm
+  (0.049-0.051 m) in one env step of 20 x 2 ms = 0.04 s.
   Integrator: implicitfast. The servo damping kv is large next to the wrist's
   small inertia, which explicit (semi-implicit) Euler would only integrate stably
   for kv * dt / M < 2; implicitfast treats the velocity terms (kv, joint damping)
