@@ -35,6 +35,9 @@ class TrainConfig:
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
     threshold: float | None = None
     """Success threshold delta in metres (default: the env's, 0.015 reacher, 0.05 panda)."""
+    control: Literal["ee", "joints"] = "ee"
+    """Panda control: ee (action x 0.05 m moves the end effector, IK on the device) or joints
+    (action x 0.05 rad moves the joint targets). The Reacher's actions are always torques."""
     strategy: str = "future"
     """Goal strategy: none, final, kfinal, future, episode or random."""
     k: int = 4
@@ -129,7 +132,9 @@ class TrainConfig:
         return her.insert_copies(self.strategy, self.k) if self.relabel == "insert" else 0
 
     def make_env(self):
-        return make_env(self.env, reward_type=self.reward, threshold=self.threshold)
+        return make_env(
+            self.env, reward_type=self.reward, threshold=self.threshold, control=self.control
+        )
 
     def hparams(self, env=None) -> HParams:
         """The traced settings of this run."""

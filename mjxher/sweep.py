@@ -33,7 +33,7 @@ from mjxher.trainer import Trainer, distinct_buffers
 # Settings a grid may name, with their types; the first group is traced.
 TRACED = {"strategy": str, "k": int, "alpha": float, "learning_rate": float, "gamma": float,
           "tau": float, "threshold": float}  # fmt: skip
-STATIC = {"env": str, "reward": str, "relabel": str}
+STATIC = {"env": str, "reward": str, "relabel": str, "control": str}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,7 +44,7 @@ class SweepConfig:
     """The settings every run starts from."""
     grid: tuple[str, ...] = ()
     """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, env,
-    reward, relabel. Their cartesian product, times the seeds, is the set of runs."""
+    reward, relabel, control. Their cartesian product, times the seeds, is the set of runs."""
     seeds: int = 1
     """Seeds per setting: base seed, base seed + 1, ..."""
     devices: int | None = None
@@ -102,9 +102,12 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
     return runs
 
 
+PROGRAM_KEY = ("env", "reward", "relabel", "control", "strategy", "k")
+
+
 def static_key(run: TrainConfig) -> tuple:
     """Runs with equal keys share one compiled program."""
-    key = (run.env, run.reward, run.relabel)
+    key = (run.env, run.reward, run.relabel, run.control)
     return key + ((run.strategy, run.k) if run.relabel == "insert" else ())
 
 
@@ -267,7 +270,7 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
     plans = [program.check_memory(limit) for _, program, _ in programs]  # before any compile
     print_fn(f"sweep of {len(runs)} runs in {len(programs)} compiled program(s) on "
              f"{len(devices)} device(s): " + "; ".join(
-                 f"{dict(zip(('env', 'reward', 'relabel', 'strategy', 'k'), key, strict=False))}"
+                 f"{dict(zip(PROGRAM_KEY, key, strict=False))}"
                  f" × {len(idx)} runs" for key, _, idx in programs))  # fmt: skip
     if is_main:
         out.mkdir(parents=True, exist_ok=True)
