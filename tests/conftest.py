@@ -2,6 +2,7 @@
 
 import pytest
 
+import mjxher  # noqa: F401  (sets the XLA CPU flags before jax starts)
 from envs import make_env
 
 

@@ -112,8 +112,8 @@ print(json.dumps(results))
 
 def test_sharded_sweep_equals_unsharded(tmp_path):
     """Three runs over four CPU devices (one padding run) against one device."""
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4",
-           "PYTHONPATH": str(ROOT), "JAX_PLATFORMS": "cpu"}  # fmt: skip
+    flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
+    env = {**os.environ, "XLA_FLAGS": flags, "PYTHONPATH": str(ROOT), "JAX_PLATFORMS": "cpu"}
     settings = {k: v for k, v in dataclasses.asdict(TINY).items() if k != "out_dir"}
     out = subprocess.run(
         [sys.executable, "-c", SHARDED_SCRIPT, json.dumps(settings), str(tmp_path)],
