@@ -48,6 +48,9 @@ Command = (
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+        argv = ["quick", *argv]  # `train.py --epochs 5` means the default subcommand
     config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
     try:
         if isinstance(config, SweepConfig):

@@ -46,6 +46,11 @@ def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
     assert not any(tmp_path.iterdir())  # nothing was written, nothing compiled
 
 
+def test_options_without_a_subcommand_apply_to_quick(tmp_path):
+    out = run_cli("--k", "-2", "--out-dir", str(tmp_path))
+    assert out.returncode == 2 and "--k must be >= 0" in out.stderr
+
+
 def test_unparsable_value_is_refused_by_the_parser():
     out = run_cli("report", "--k", "four")
     assert out.returncode == 2 and "Traceback" not in out.stderr
