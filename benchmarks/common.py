@@ -8,12 +8,6 @@ from pathlib import Path
 
 import jax
 
-from mjxher.provenance import provenance
-
-
-def device_info() -> dict:
-    return provenance()
-
 
 def time_compiled(fn, *args, repeats: int = 5) -> float:
     """Median wall seconds of `fn(*args)` after one warm-up call, waiting for the device."""

@@ -12,8 +12,9 @@ from pathlib import Path
 import jax
 import tyro
 
-from benchmarks.common import device_info, time_compiled, write_results
+from benchmarks.common import time_compiled, write_results
 from envs import make_env
+from mjxher.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +77,7 @@ def main(args: Args) -> None:
             print(row, flush=True)
             rows.append(row)
     columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
-    write_results(args.out, rows, columns, {**device_info(), "steps": args.steps})
+    write_results(args.out, rows, columns, {**provenance(), "steps": args.steps})
 
 
 if __name__ == "__main__":

@@ -16,8 +16,9 @@ from pathlib import Path
 import jax
 import tyro
 
-from benchmarks.common import device_info, peak_memory_bytes, write_results
+from benchmarks.common import peak_memory_bytes, write_results
 from mjxher.config import TrainConfig
+from mjxher.provenance import provenance
 from mjxher.sweep import SweepConfig, SweepProgram, expand
 
 
@@ -67,7 +68,7 @@ def main(args: Args) -> None:
         rows.append(row)
     columns = ["runs", "seconds_per_epoch", "updates_per_s", "env_steps_per_s", "report_run_s",
                "compile_s", "state_mib_per_device", "peak_mib"]  # fmt: skip
-    meta = {**device_info(), "base": {k: str(v) for k, v in dataclasses.asdict(args.base).items()}}
+    meta = {**provenance(), "base": {k: str(v) for k, v in dataclasses.asdict(args.base).items()}}
     write_results(args.out, rows, columns, meta)
 
 

@@ -5,21 +5,29 @@ from __future__ import annotations
 from envs.base import GoalEnv
 
 
-def _reacher(**kwargs) -> GoalEnv:
+def _reacher() -> type[GoalEnv]:
     from envs.reacher import Reacher
 
-    return Reacher(**kwargs)
+    return Reacher
 
 
-def _panda_reach(**kwargs) -> GoalEnv:
+def _panda_reach() -> type[GoalEnv]:
     from envs.panda import PandaReach
 
-    return PandaReach(**kwargs)
+    return PandaReach
 
 
+# Imported on first use: a Panda run need not load the Reacher, nor --help either.
 _FACTORIES = {"reacher": _reacher, "panda-reach": _panda_reach}
 
 ENV_NAMES = tuple(_FACTORIES)
+
+
+def env_class(name: str) -> type[GoalEnv]:
+    """The class of the env called `name` (its defaults, without building a model)."""
+    if name not in _FACTORIES:
+        raise ValueError(f"unknown env {name!r}; choose one of {', '.join(ENV_NAMES)}")
+    return _FACTORIES[name]()
 
 
 def make_env(
@@ -29,7 +37,5 @@ def make_env(
 
     `control` (`ee` or `joints`) applies to Panda; the Reacher's actions are torques.
     """
-    if name not in _FACTORIES:
-        raise ValueError(f"unknown env {name!r}; choose one of {', '.join(ENV_NAMES)}")
     kwargs = {"control": control} if name.startswith("panda") else {}
-    return _FACTORIES[name](reward_type=reward_type, threshold=threshold, **kwargs)
+    return env_class(name)(reward_type=reward_type, threshold=threshold, **kwargs)

@@ -17,7 +17,7 @@ from typing import Literal
 import flax.struct
 import jax.numpy as jnp
 
-from envs import ENV_NAMES, make_env
+from envs import ENV_NAMES, env_class, make_env
 from mjxher import her
 
 
@@ -136,11 +136,16 @@ class TrainConfig:
             self.env, reward_type=self.reward, threshold=self.threshold, control=self.control
         )
 
-    def hparams(self, env=None) -> HParams:
+    @property
+    def resolved_threshold(self) -> float:
+        """The success threshold: the one set, or the env's default."""
+        if self.threshold is not None:
+            return self.threshold
+        return env_class(self.env).default_threshold
+
+    def hparams(self) -> HParams:
         """The traced settings of this run."""
-        threshold = self.threshold
-        if threshold is None:
-            threshold = (env or self.make_env()).threshold
+        threshold = self.resolved_threshold
         return HParams(
             learning_rate=jnp.float32(self.learning_rate),
             gamma=jnp.float32(self.gamma),

@@ -22,6 +22,22 @@ class Transition:
     relabelled: jax.Array  # bool: the goal is a hindsight goal
 
 
+def hindsight_goals(
+    env: GoalEnv,
+    state: EpisodeBufferState,
+    time_key: jax.Array,
+    episode_key: jax.Array,
+    strategy: jax.Array,
+    episode: jax.Array,
+    t: jax.Array,
+    T: int,
+) -> jax.Array:
+    """The achieved goals that `strategy` draws for transitions `(episode, t)`."""
+    goal_t = her.goal_time_index(time_key, strategy, t, T)
+    goal_episode = her.goal_episode_index(episode_key, strategy, episode, state.num_episodes)
+    return env.achieved_goal(state.obs[goal_episode, goal_t])
+
+
 def insert_goals(
     env: GoalEnv,
     buffer: EpisodeBuffer,
@@ -36,9 +52,7 @@ def insert_goals(
     episode = jnp.broadcast_to(slots[:, None, None], shape)
     t = jnp.broadcast_to(jnp.arange(T)[None, :, None], shape)
     time_key, episode_key = jax.random.split(key)
-    goal_t = her.goal_time_index(time_key, strategy, t, T)
-    goal_episode = her.goal_episode_index(episode_key, strategy, episode, state.num_episodes)
-    return env.achieved_goal(state.obs[goal_episode, goal_t])
+    return hindsight_goals(env, state, time_key, episode_key, strategy, episode, t, T)
 
 
 def store_episodes(
@@ -81,9 +95,9 @@ def sample_transitions(
     else:
         probability = her.relabel_probability(strategy, k)
         relabelled = jax.random.uniform(relabel_key, (batch_size,)) < probability
-        goal_t = her.goal_time_index(time_key, strategy, t, buffer.episode_length)
-        goal_episode = her.goal_episode_index(episode_key, strategy, episode, state.num_episodes)
-        hindsight = env.achieved_goal(state.obs[goal_episode, goal_t])
+        hindsight = hindsight_goals(
+            env, state, time_key, episode_key, strategy, episode, t, buffer.episode_length
+        )
         goal = jnp.where(relabelled[:, None], hindsight, goal)
     reward = env.reward(env.achieved_goal(next_obs), goal, threshold)
     return Transition(

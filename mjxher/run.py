@@ -45,7 +45,7 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
     (run_dir / "config.json").write_text(json.dumps(config_to_json(config), indent=2) + "\n")
 
     trainer = Trainer(config)
-    hp = trainer.config.hparams(trainer.env)
+    hp = config.hparams()
     checkpointer = Checkpointer(run_dir / "checkpoints", enabled=config.checkpoint)
     state = distinct_buffers(jax.jit(trainer.init)(jax.random.PRNGKey(config.seed), hp))
     history = []

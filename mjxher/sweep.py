@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import functools
 import itertools
 import json
 import time
@@ -24,10 +23,9 @@ import tyro
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from envs import make_env
 from mjxher.config import ConfigError, TrainConfig
 from mjxher.provenance import provenance
-from mjxher.run import config_to_json
+from mjxher.run import config_to_json, summarize
 from mjxher.trainer import Trainer, distinct_buffers
 
 # Settings a grid may name, with their types; the first group is traced.
@@ -121,15 +119,7 @@ def group_runs(runs: list[TrainConfig]) -> dict[tuple, list[int]]:
 def run_settings(run: TrainConfig) -> dict:
     """The swept settings of a run, with the threshold resolved to the env's default."""
     names = [*TRACED, *STATIC, "seed"]
-    settings = {name: getattr(run, name) for name in names}
-    if settings["threshold"] is None:
-        settings["threshold"] = env_threshold(run.env)
-    return settings
-
-
-@functools.cache
-def env_threshold(env_name: str) -> float:
-    return make_env(env_name).threshold
+    return {**{name: getattr(run, name) for name in names}, "threshold": run.resolved_threshold}
 
 
 class SweepProgram:
@@ -144,8 +134,7 @@ class SweepProgram:
         padded_runs = runs + [runs[-1]] * self.padded
         self.mesh = Mesh(np.array(self.devices), ("runs",))
         self.sharding = NamedSharding(self.mesh, PartitionSpec("runs"))
-        env = self.trainer.env
-        hparams = [run.hparams(env) for run in padded_runs]
+        hparams = [run.hparams() for run in padded_runs]
         self.hparams = self._global(jax.tree.map(lambda *x: np.stack(x), *hparams))
         self.keys = self._global(np.stack([jax.random.PRNGKey(run.seed) for run in padded_runs]))
         vmapped_init = jax.vmap(self.trainer.init)
@@ -225,12 +214,12 @@ def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:
         settings = {k: v for k, v in history[0].items() if k in (*TRACED, *STATIC)}
         setups.setdefault(tuple(settings.items()), []).append(history)
     summary = []
+    first_key = f"first_epoch_success_{int(target * 100)}"
     for settings, histories in setups.items():
-        final = [h[-1]["eval_success_rate"] for h in histories]
-        best = [max(r["eval_success_rate"] for r in h) for h in histories]
-        first = [next((r["epoch"] for r in h if r["eval_success_rate"] >= target), None)
-                 for h in histories]  # fmt: skip
-        reached = [f for f in first if f is not None]
+        runs = [summarize(history, target) for history in histories]
+        final = [run["final_success_rate"] for run in runs]
+        best = [run["best_success_rate"] for run in runs]
+        reached = [run[first_key] for run in runs if run[first_key] is not None]
         summary.append({
             **dict(settings),
             "seeds": len(histories),

@@ -11,6 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from envs.reacher import MODEL_PATH
+
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT.parent / "shared" / "reference" / "reacher_v5_traj.npz"
 PARITY_SCRIPT = """
@@ -59,6 +61,44 @@ def test_observations_float32_stay_close():
     errors = parity_errors(x64=False)
     print("float32 max errors", errors)
     assert errors["obs"] < 2e-3 and errors["fingertip"] < 1e-4
+
+
+@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
+@pytest.mark.parametrize(
+    "solver, tolerance",
+    [("ours", 1e-6), ("mujoco-default", 1e-12)],  # 2 iterations / 1 line search; 100 / 50
+)
+def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(reacher, solver, tolerance):
+    """Our MJCF stepped by MuJoCo's C library: the model itself, apart from MJX.
+
+    With MuJoCo's default solver settings (those of the reference) it matches to
+    rounding; with ours, to the solver's tolerance. Also pins what the reference's
+    dense reward is: -|fingertip - target| - |a|^2 with the fingertip after the step.
+    """
+    import mujoco
+
+    ref = np.load(REFERENCE)
+    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    if solver == "mujoco-default":
+        model.opt.iterations, model.opt.ls_iterations = 100, 50
+    data = mujoco.MjData(model)
+    fingertip = model.body("fingertip").id
+    obs_error = reward_error = 0.0
+    for episode in range(len(ref["qpos0"])):
+        mujoco.mj_resetData(model, data)
+        data.qpos[:], data.qvel[:] = ref["qpos0"][episode], ref["qvel0"][episode]
+        for t, action in enumerate(ref["actions"][episode]):
+            data.ctrl[:] = action
+            for _ in range(reacher.frame_skip):
+                mujoco.mj_step(model, data)
+            tip = data.xpos[fingertip, :2]
+            obs = np.concatenate([np.cos(data.qpos[:2]), np.sin(data.qpos[:2]), data.qpos[2:],
+                                  data.qvel[:2], tip - data.qpos[2:]])  # fmt: skip
+            reward = -np.linalg.norm(tip - data.qpos[2:]) - np.sum(action**2)
+            obs_error = max(obs_error, np.abs(obs - ref["observations"][episode, t + 1]).max())
+            reward_error = max(reward_error, abs(reward - ref["dense_reward"][episode, t]))
+    print(f"MuJoCo C max errors: observations {obs_error:.1e}, dense reward {reward_error:.1e}")
+    assert obs_error < tolerance and reward_error < tolerance
 
 
 def test_reset_draws_targets_uniformly_on_the_disc(reacher):

@@ -22,7 +22,7 @@ def trained(tmp_path_factory):
 
 def untrained_success(config: TrainConfig) -> float:
     trainer = Trainer(config)
-    hp = config.hparams(trainer.env)
+    hp = config.hparams()
     state = trainer.init(jax.random.PRNGKey(config.seed), hp)
     metrics = jax.jit(trainer.evaluate)(state.sac, jax.random.PRNGKey(1), hp)
     return float(metrics["eval_success_rate"])
