@@ -62,14 +62,13 @@ def measure(base: TrainConfig, runs: int, epochs: int) -> dict:
 
 def main(args: Args) -> None:
     rows = []
-    for runs in args.runs:
-        row = measure(args.base, runs, args.epochs)
-        print(row, flush=True)
-        rows.append(row)
     columns = ["runs", "seconds_per_epoch", "updates_per_s", "env_steps_per_s", "report_run_s",
                "compile_s", "state_mib_per_device", "peak_mib"]  # fmt: skip
     meta = {**provenance(), "base": {k: str(v) for k, v in dataclasses.asdict(args.base).items()}}
-    write_results(args.out, rows, columns, meta)
+    for runs in args.runs:
+        rows.append(measure(args.base, runs, args.epochs))
+        print(rows[-1], flush=True)
+        write_results(args.out, rows, columns, meta)  # after each R: a stopped run keeps its rows
 
 
 if __name__ == "__main__":

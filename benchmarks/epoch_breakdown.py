@@ -1,0 +1,131 @@
+"""Where an epoch's time goes: rollout, store (insert-time relabelling), updates, evaluation.
+
+python benchmarks/epoch_breakdown.py --out results/epoch_breakdown
+
+Each stage of one report epoch is compiled and timed on its own, for one run, from
+the state after a real warm-up epoch (so the buffer holds data). Their sum is set
+beside the fused epoch. The update's FLOPs come from XLA's cost analysis of the
+compiled update, so achieved FLOP/s = 40 × FLOPs / seconds of a 40-update scan.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import tyro
+
+from benchmarks.common import time_compiled, write_results
+from mjxher.config import TrainConfig
+from mjxher.provenance import provenance
+from mjxher.relabel import sample_transitions, store_episodes
+from mjxher.rollout import rollout
+from mjxher.trainer import Trainer, distinct_buffers
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    config: TrainConfig = TrainConfig(checkpoint=False)
+    """The run whose epoch is taken apart (the report's protocol by default)."""
+    out: Path = Path("results/epoch_breakdown")
+    """Output path stem (.json and .md are written)."""
+
+
+def stage_functions(trainer: Trainer, hp):
+    """Each stage repeated as often as one epoch runs it, as a pure function of the state."""
+    cfg, env = trainer.config, trainer.env
+    keys = lambda key, n: jax.random.split(key, n)  # noqa: E731
+
+    def rollouts(state):
+        def one(total, key):
+            policy = lambda obs, k: trainer.sac.act(state.sac, obs, k)  # noqa: E731
+            obs, actions = rollout(env, policy, key, cfg.episodes, cfg.steps)
+            return total + obs.sum() + actions.sum(), None
+
+        return jax.lax.scan(one, jnp.zeros(()), keys(state.key, cfg.cycles))[0]
+
+    episodes = rollout(
+        env, lambda obs, k: jnp.zeros((obs.shape[0], env.action_size)), jax.random.PRNGKey(1),
+        cfg.episodes, cfg.steps,
+    )  # fmt: skip
+
+    def stores(state):
+        def one(buffer, key):
+            return store_episodes(env, trainer.buffer, buffer, *episodes, key, hp.strategy), None
+
+        return jax.lax.scan(one, state.buffer, keys(state.key, cfg.cycles))[0]
+
+    def updates(state):
+        def one(sac_state, key):
+            sample_key, step_key = jax.random.split(key)
+            batch = sample_transitions(
+                env, trainer.buffer, state.buffer, sample_key, cfg.batch_size,
+                hp.strategy, hp.k, hp.threshold,
+            )  # fmt: skip
+            return trainer.sac.update(sac_state, batch, step_key, hp)[0], None
+
+        return jax.lax.scan(one, state.sac, keys(state.key, cfg.cycles * cfg.updates))[0]
+
+    def sac_updates_only(state, batch):
+        def one(sac_state, key):
+            return trainer.sac.update(sac_state, batch, key, hp)[0], None
+
+        return jax.lax.scan(one, state.sac, keys(state.key, cfg.updates))[0]
+
+    def evaluation(state):
+        return trainer.evaluate(state.sac, state.key, hp)
+
+    return {"rollout": rollouts, "store": stores, "sample+update": updates,
+            "evaluation": evaluation}, sac_updates_only  # fmt: skip
+
+
+def main(args: Args) -> None:
+    cfg = args.config
+    trainer, hp = Trainer(cfg), cfg.hparams()
+    state = distinct_buffers(jax.jit(trainer.init)(jax.random.PRNGKey(cfg.seed), hp))
+    start = time.perf_counter()
+    epoch = jax.jit(trainer.epoch).lower(state, hp).compile()
+    rows = [{"stage": "fused epoch", "compile_s": time.perf_counter() - start}]
+    state, _ = epoch(state, hp)  # warm-up: the buffer now holds one epoch of episodes
+    rows[0]["seconds"] = time_compiled(epoch, state, hp, repeats=3)
+
+    stages, sac_updates_only = stage_functions(trainer, hp)
+    for name, fn in stages.items():
+        start = time.perf_counter()
+        compiled = jax.jit(fn).lower(state).compile()
+        rows.append({"stage": name, "compile_s": time.perf_counter() - start,
+                     "seconds": time_compiled(compiled, state, repeats=3)})  # fmt: skip
+        print(rows[-1], flush=True)
+    total = sum(row["seconds"] for row in rows[1:])
+    for row in rows:
+        row["share_of_stage_sum"] = row["seconds"] / total
+
+    batch = sample_transitions(
+        trainer.env, trainer.buffer, state.buffer, state.key, cfg.batch_size,
+        hp.strategy, hp.k, hp.threshold,
+    )  # fmt: skip
+    compiled = jax.jit(sac_updates_only).lower(state, batch).compile()
+    seconds = time_compiled(compiled, state, batch)
+    # XLA's cost analysis counts a loop body once, so take one update's FLOPs apart.
+    single = jax.jit(lambda s, b, k: trainer.sac.update(s, b, k, hp)[0])
+    flops = _flops(single.lower(state.sac, batch, state.key).compile())
+    flops = flops * cfg.updates if flops else None
+    tflop_per_s = flops / seconds / 1e12 if flops else None
+    rows.append({"stage": f"{cfg.updates} SAC updates (fixed batch)", "seconds": seconds,
+                 "flops": flops, "tflop_per_s": tflop_per_s})  # fmt: skip
+    columns = ["stage", "seconds", "share_of_stage_sum", "compile_s", "flops", "tflop_per_s"]
+    write_results(args.out, rows, columns, {**provenance(), "config": str(cfg)})
+
+
+def _flops(compiled) -> float | None:
+    analysis = compiled.cost_analysis()
+    if isinstance(analysis, list):  # older jax: one dict per computation
+        analysis = analysis[0] if analysis else {}
+    return (analysis or {}).get("flops")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
