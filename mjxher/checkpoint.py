@@ -22,6 +22,9 @@ class Checkpointer:
         if self.enabled:
             self._manager.save(epoch, args=ocp.args.StandardSave(state))
 
+    def latest_step(self) -> int | None:
+        return self._manager.latest_step() if self.enabled else None
+
     def restore_latest(self, like):
         """The newest saved state shaped like `like`, or None when there is none."""
         if not self.enabled or self._manager.latest_step() is None:

@@ -23,6 +23,7 @@ import tyro
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from mjxher.checkpoint import Checkpointer
 from mjxher.config import ConfigError, TrainConfig
 from mjxher.provenance import provenance
 from mjxher.run import config_to_json, summarize
@@ -204,6 +205,74 @@ class SweepProgram:
         return state, metrics
 
 
+def _train_program(program, key, indices, checkpointer, previous, rows, out, print_fn) -> dict:
+    """Train one program to the last epoch from its latest checkpoint; append its rows."""
+    base, runs = program.trainer.config, program.runs
+    state = program.init()
+    done = checkpointer.latest_step() or 0
+    if done:
+        state = checkpointer.restore_latest(state)
+        own = set(indices)
+        rows.extend(r for r in previous if r["run"] in own and r["epoch"] <= done)
+        print_fn(f"program {key}: resumed at epoch {done}")
+    compile_s = train_s = 0.0
+    if done < base.epochs:
+        start = time.perf_counter()
+        program.compile(state)
+        compile_s = time.perf_counter() - start
+        print_fn(f"program {key}: {len(indices)} runs (+{program.padded} padding), "
+                 f"compiled in {compile_s:.1f} s")  # fmt: skip
+    for epoch in range(done + 1, base.epochs + 1):
+        start = time.perf_counter()
+        state, metrics = program.epoch(state)
+        seconds = time.perf_counter() - start
+        train_s += seconds
+        for position, index in enumerate(indices):
+            rows.append({
+                "run": index, **run_settings(runs[position]), "epoch": epoch,
+                **{name: float(value[position]) for name, value in metrics.items()},
+                "epoch_seconds": seconds,
+            })  # fmt: skip
+        success = metrics["eval_success_rate"]
+        updates = len(indices) * base.cycles * base.updates / seconds
+        print_fn(f"  epoch {epoch:3d}/{base.epochs}  success mean {success.mean():6.1%} "
+                 f"min {success.min():6.1%} max {success.max():6.1%}  {seconds:6.1f} s  "
+                 f"{updates:,.0f} updates/s summed")  # fmt: skip
+        if jax.process_index() == 0:
+            write_csv(out / "results.csv", rows)
+        checkpointer.save(epoch, state)
+    epochs_trained = base.epochs - done
+    return {
+        "program": list(key), "runs": len(indices), "compile_s": compile_s, "train_s": train_s,
+        "epochs_trained": epochs_trained,
+        "seconds_per_epoch": train_s / epochs_trained if epochs_trained else None,
+    }  # fmt: skip
+
+
+def _previous_rows(out: Path, settings: list[dict]) -> list[dict]:
+    """Rows of an earlier, stopped run of this sweep; refuses a directory of another sweep."""
+    if not (out / "checkpoints").exists():
+        return []
+    saved = out / "sweep.json"
+    if not saved.exists() or json.loads(saved.read_text())["runs"] != json.loads(
+        json.dumps(settings)
+    ):
+        raise ConfigError(
+            f"{out} holds checkpoints of a different sweep; choose another --name, "
+            "or delete that directory to start over"
+        )
+    if not (out / "results.csv").exists():
+        return []
+    with open(out / "results.csv", newline="") as f:
+        return [_typed(row) for row in csv.DictReader(f)]
+
+
+def _typed(row: dict) -> dict:
+    """A results.csv row with the types it was written with."""
+    kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int}
+    return {name: kinds.get(name, float)(value) for name, value in row.items()}
+
+
 def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:
     """Per setup (all settings but the seed): final and best success over seeds."""
     by_run: dict[int, list[dict]] = {}
@@ -261,46 +330,31 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
              f"{len(devices)} device(s): " + "; ".join(
                  f"{dict(zip(PROGRAM_KEY, key, strict=False))}"
                  f" × {len(idx)} runs" for key, _, idx in programs))  # fmt: skip
+    base = sweep.base
+    settings = [run_settings(r) for r in runs]
+    previous = _previous_rows(out, settings) if base.checkpoint else []
     if is_main:
         out.mkdir(parents=True, exist_ok=True)
         (out / "sweep.json").write_text(json.dumps({
-            "base": config_to_json(sweep.base), "grid": list(sweep.grid), "seeds": sweep.seeds,
-            "runs": [run_settings(r) for r in runs], "memory_plan": plans, **provenance(),
+            "base": config_to_json(base), "grid": list(sweep.grid), "seeds": sweep.seeds,
+            "runs": settings, "memory_plan": plans, **provenance(),
         }, indent=2) + "\n")  # fmt: skip
 
     rows: list[dict] = []
     timings = []
-    base = sweep.base
-    for key, program, indices in programs:
-        state = program.init()
-        start = time.perf_counter()
-        program.compile(state)
-        compile_s = time.perf_counter() - start
-        print_fn(f"program {key}: {len(indices)} runs (+{program.padded} padding), "
-                 f"compiled in {compile_s:.1f} s")  # fmt: skip
-        train_s = 0.0
-        for epoch in range(1, base.epochs + 1):
-            start = time.perf_counter()
-            state, metrics = program.epoch(state)
-            seconds = time.perf_counter() - start
-            train_s += seconds
-            for position, index in enumerate(indices):
-                rows.append({
-                    "run": index, **run_settings(runs[index]), "epoch": epoch,
-                    **{name: float(value[position]) for name, value in metrics.items()},
-                    "epoch_seconds": seconds,
-                })  # fmt: skip
-            success = metrics["eval_success_rate"]
-            updates = len(indices) * base.cycles * base.updates / seconds
-            print_fn(f"  epoch {epoch:3d}/{base.epochs}  success mean {success.mean():6.1%} "
-                     f"min {success.min():6.1%} max {success.max():6.1%}  {seconds:6.1f} s  "
-                     f"{updates:,.0f} updates/s summed")  # fmt: skip
-            if is_main:
-                write_csv(out / "results.csv", rows)
-        timings.append({
-            "program": list(key), "runs": len(indices), "compile_s": compile_s,
-            "train_s": train_s, "seconds_per_epoch": train_s / base.epochs,
-        })  # fmt: skip
+    try:
+        for number, (key, program, indices) in enumerate(programs):
+            checkpointer = Checkpointer(out / "checkpoints" / f"program-{number}",
+                                        enabled=base.checkpoint)  # fmt: skip
+            try:
+                timings.append(_train_program(
+                    program, key, indices, checkpointer, previous, rows, out, print_fn,
+                ))  # fmt: skip
+            finally:
+                checkpointer.close()
+    except KeyboardInterrupt:
+        print_fn(f"interrupted: finished epochs are in {out}; rerun the same command to resume"
+                 if base.checkpoint else f"interrupted: finished epochs are in {out}")  # fmt: skip
     summary = summarize_setups(rows)
     if is_main:
         write_csv(out / "summary.csv", summary)

@@ -96,6 +96,44 @@ def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
     assert "first_epoch_90_mean" in summary[0]
 
 
+def test_a_stopped_sweep_resumes_to_the_rows_of_an_unstopped_one(sweep_result, monkeypatch):
+    """Stopped in its second epoch (Ctrl-C), the same command finishes the sweep from the
+    checkpoint of the first: its rows equal those of a sweep that was never stopped."""
+    sweep, _ = sweep_result  # same program as the fixture's, so compiled once (the XLA cache)
+    base = dataclasses.replace(sweep.base, epochs=2, checkpoint=True)
+    quiet = lambda *_: None  # noqa: E731
+    straight = run_sweep(dataclasses.replace(sweep, base=base, name="straight"), quiet)["rows"]
+
+    stopped = dataclasses.replace(sweep, base=base, name="stopped")
+    real_epoch, calls = SweepProgram.epoch, []
+
+    def epoch_then_interrupt(self, state):
+        calls.append(None)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_epoch(self, state)
+
+    monkeypatch.setattr(SweepProgram, "epoch", epoch_then_interrupt)
+    messages = []
+    first = run_sweep(stopped, messages.append)["rows"]
+    assert {row["epoch"] for row in first} == {1} and "rerun the same command" in messages[-1]
+    monkeypatch.undo()
+
+    messages = []
+    resumed = run_sweep(stopped, messages.append)["rows"]
+    assert any("resumed at epoch 1" in m for m in messages)
+    key = lambda row: (row["run"], row["epoch"])  # noqa: E731
+    assert sorted(map(key, resumed)) == sorted(map(key, straight))
+    expected = {key(row): row for row in straight}
+    for row in resumed:
+        for name in COMPARED:
+            assert row[name] == expected[key(row)][name], (name, key(row))
+
+    other = dataclasses.replace(stopped, grid=("strategy=future",))
+    with pytest.raises(ConfigError, match="different sweep"):
+        run_sweep(other, quiet)
+
+
 SHARDED_SCRIPT = """
 import dataclasses, json, sys
 from mjxher import TrainConfig
