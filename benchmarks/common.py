@@ -29,7 +29,7 @@ def write_results(path: Path, rows: list[dict], columns: list[str], meta: dict) 
     """JSON with every row and the device facts, and a Markdown table beside it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
+    path.with_suffix(".json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     lines = [
         f"{meta['device']} ({meta['platform']}), jax {meta['jax']}, commit {meta['commit']}, "
         f"{meta['date']}",
