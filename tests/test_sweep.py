@@ -96,22 +96,22 @@ def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
     assert "first_epoch_90_mean" in summary[0]
 
 
-def test_a_stopped_sweep_resumes_to_the_rows_of_an_unstopped_one(sweep_result, monkeypatch):
-    """Stopped in its second epoch (Ctrl-C), the same command finishes the sweep from the
-    checkpoint of the first: its rows equal those of a sweep that was never stopped."""
-    sweep, _ = sweep_result  # same program as the fixture's, so compiled once (the XLA cache)
-    base = dataclasses.replace(sweep.base, epochs=2, checkpoint=True)
-    quiet = lambda *_: None  # noqa: E731
-    straight = run_sweep(dataclasses.replace(sweep, base=base, name="straight"), quiet)["rows"]
-
-    stopped = dataclasses.replace(sweep, base=base, name="stopped")
-    real_epoch, calls = SweepProgram.epoch, []
+def test_a_stopped_sweep_resumes_where_it_stopped(sweep_result, monkeypatch):
+    """Stopped (Ctrl-C) after computing its second epoch but before saving it, a sweep
+    rerun with the same command restores epoch 1's checkpoint and rows, and computes
+    epoch 2 again: the same metrics as before the stop, bit for bit."""
+    sweep, _ = sweep_result
+    stopped = dataclasses.replace(
+        sweep, base=dataclasses.replace(sweep.base, epochs=2, checkpoint=True), name="stopped"
+    )
+    real_epoch, seen = SweepProgram.epoch, []
 
     def epoch_then_interrupt(self, state):
-        calls.append(None)
-        if len(calls) == 2:
+        state, metrics = real_epoch(self, state)
+        seen.append(metrics)
+        if len(seen) == 2:
             raise KeyboardInterrupt
-        return real_epoch(self, state)
+        return state, metrics
 
     monkeypatch.setattr(SweepProgram, "epoch", epoch_then_interrupt)
     messages = []
@@ -122,16 +122,16 @@ def test_a_stopped_sweep_resumes_to_the_rows_of_an_unstopped_one(sweep_result, m
     messages = []
     resumed = run_sweep(stopped, messages.append)["rows"]
     assert any("resumed at epoch 1" in m for m in messages)
-    key = lambda row: (row["run"], row["epoch"])  # noqa: E731
-    assert sorted(map(key, resumed)) == sorted(map(key, straight))
-    expected = {key(row): row for row in straight}
-    for row in resumed:
+    assert [row for row in resumed if row["epoch"] == 1] == first  # read back from results.csv
+    second = [row for row in resumed if row["epoch"] == 2]
+    assert sorted(row["run"] for row in second) == [0, 1, 2, 3]  # one program: position = run
+    for row in second:
         for name in COMPARED:
-            assert row[name] == expected[key(row)][name], (name, key(row))
+            assert row[name] == float(seen[1][name][row["run"]]), (name, row["run"])
 
     other = dataclasses.replace(stopped, grid=("strategy=future",))
     with pytest.raises(ConfigError, match="different sweep"):
-        run_sweep(other, quiet)
+        run_sweep(other, lambda *_: None)
 
 
 SHARDED_SCRIPT = """
