@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -63,18 +64,41 @@ def test_memory_plan_refuses_what_cannot_fit_and_names_what_to_shrink():
 
 
 @pytest.fixture(scope="module")
-def sweep_result(tmp_path_factory):
+def stopped_and_resumed(tmp_path_factory):
+    """A 2-epoch sweep stopped (Ctrl-C) after computing epoch 2 but before saving it,
+    then rerun with the same command: what both calls returned and printed."""
     out = tmp_path_factory.mktemp("sweep")
-    sweep = SweepConfig(base=dataclasses.replace(TINY, out_dir=out),
-                        grid=("strategy=future,final", "alpha=0.05,0.2"), name="s")  # fmt: skip
-    return sweep, run_sweep(sweep, print_fn=lambda *_: None)
+    base = dataclasses.replace(TINY, epochs=2, checkpoint=True, out_dir=out)
+    sweep = SweepConfig(base=base, grid=("strategy=future,final", "alpha=0.05,0.2"), name="s")
+    real_epoch, seen = SweepProgram.epoch, []
+
+    def epoch_then_interrupt(self, state):
+        state, metrics = real_epoch(self, state)
+        seen.append(metrics)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+        return state, metrics
+
+    first_messages, messages = [], []
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(SweepProgram, "epoch", epoch_then_interrupt)
+        first = run_sweep(sweep, first_messages.append)["rows"]
+    result = run_sweep(sweep, messages.append)
+    return SimpleNamespace(sweep=sweep, first=first, first_messages=first_messages, seen=seen,
+                           result=result, messages=messages)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def sweep_result(stopped_and_resumed):
+    return stopped_and_resumed.sweep, stopped_and_resumed.result
 
 
 def test_sweep_row_equals_the_single_run_with_its_settings(sweep_result, tmp_path):
     sweep, result = sweep_result
     runs = expand(sweep)
     for index in (0, 3):
-        run = dataclasses.replace(runs[index], out_dir=tmp_path, run_name=f"single{index}")
+        run = dataclasses.replace(runs[index], epochs=1, checkpoint=False, out_dir=tmp_path,
+                                  run_name=f"single{index}")  # fmt: skip
         train(run, print_fn=lambda *_: None, tensorboard=False)
         single = json.loads((tmp_path / f"single{index}" / "metrics.jsonl").read_text())
         row = next(r for r in result["rows"] if r["run"] == index)
@@ -96,40 +120,22 @@ def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
     assert "first_epoch_90_mean" in summary[0]
 
 
-def test_a_stopped_sweep_resumes_where_it_stopped(sweep_result, monkeypatch):
-    """Stopped (Ctrl-C) after computing its second epoch but before saving it, a sweep
-    rerun with the same command restores epoch 1's checkpoint and rows, and computes
-    epoch 2 again: the same metrics as before the stop, bit for bit."""
-    sweep, _ = sweep_result
-    stopped = dataclasses.replace(
-        sweep, base=dataclasses.replace(sweep.base, epochs=2, checkpoint=True), name="stopped"
-    )
-    real_epoch, seen = SweepProgram.epoch, []
-
-    def epoch_then_interrupt(self, state):
-        state, metrics = real_epoch(self, state)
-        seen.append(metrics)
-        if len(seen) == 2:
-            raise KeyboardInterrupt
-        return state, metrics
-
-    monkeypatch.setattr(SweepProgram, "epoch", epoch_then_interrupt)
-    messages = []
-    first = run_sweep(stopped, messages.append)["rows"]
-    assert {row["epoch"] for row in first} == {1} and "rerun the same command" in messages[-1]
-    monkeypatch.undo()
-
-    messages = []
-    resumed = run_sweep(stopped, messages.append)["rows"]
-    assert any("resumed at epoch 1" in m for m in messages)
-    assert [row for row in resumed if row["epoch"] == 1] == first  # read back from results.csv
-    second = [row for row in resumed if row["epoch"] == 2]
+def test_a_stopped_sweep_resumes_where_it_stopped(stopped_and_resumed):
+    """The rerun restores epoch 1's checkpoint and rows, and computes epoch 2 again: the
+    same metrics as before the stop, bit for bit."""
+    run = stopped_and_resumed
+    assert {row["epoch"] for row in run.first} == {1}
+    assert "rerun the same command" in run.first_messages[-1]
+    assert any("resumed at epoch 1" in m for m in run.messages)
+    rows = run.result["rows"]
+    assert [row for row in rows if row["epoch"] == 1] == run.first  # read back from results.csv
+    second = [row for row in rows if row["epoch"] == 2]
     assert sorted(row["run"] for row in second) == [0, 1, 2, 3]  # one program: position = run
     for row in second:
         for name in COMPARED:
-            assert row[name] == float(seen[1][name][row["run"]]), (name, row["run"])
+            assert row[name] == float(run.seen[1][name][row["run"]]), (name, row["run"])
 
-    other = dataclasses.replace(stopped, grid=("strategy=future",))
+    other = dataclasses.replace(run.sweep, grid=("strategy=future",))
     with pytest.raises(ConfigError, match="different sweep"):
         run_sweep(other, lambda *_: None)
 
