@@ -27,9 +27,9 @@ class Checkpointer:
 
     def restore_latest(self, like):
         """The newest saved state shaped like `like`, or None when there is none."""
-        if not self.enabled or self._manager.latest_step() is None:
+        step = self.latest_step()
+        if step is None:
             return None
-        step = self._manager.latest_step()
         return self._manager.restore(step, args=ocp.args.StandardRestore(like))
 
     def close(self) -> None:

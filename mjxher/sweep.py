@@ -206,8 +206,11 @@ class SweepProgram:
 
 
 def _train_program(program, key, indices, checkpointer, previous, rows, out, print_fn) -> dict:
-    """Train one program to the last epoch from its latest checkpoint; append its rows."""
-    base, runs = program.trainer.config, program.runs
+    """Train one program to the last epoch from its latest checkpoint; append its rows.
+
+    `previous` holds the rows of a stopped earlier run (empty when there is none)."""
+    base = program.trainer.config
+    settings = [run_settings(run) for run in program.runs]  # once, not every epoch
     state = program.init()
     done = checkpointer.latest_step() or 0
     if done:
@@ -229,7 +232,7 @@ def _train_program(program, key, indices, checkpointer, previous, rows, out, pri
         train_s += seconds
         for position, index in enumerate(indices):
             rows.append({
-                "run": index, **run_settings(runs[position]), "epoch": epoch,
+                "run": index, **settings[position], "epoch": epoch,
                 **{name: float(value[position]) for name, value in metrics.items()},
                 "epoch_seconds": seconds,
             })  # fmt: skip

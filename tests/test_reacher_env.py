@@ -63,33 +63,24 @@ def test_observations_float32_stay_close():
     assert errors["obs"] < 2e-3 and errors["fingertip"] < 1e-4
 
 
-@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
-@pytest.mark.parametrize(
-    "solver, tolerance",
-    [("ours", 1e-6), ("mujoco-default", 1e-12)],  # 2 iterations / 1 line search; 100 / 50
-)
-def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(reacher, solver, tolerance):
-    """Our MJCF stepped by MuJoCo's C library: the model itself, apart from MJX.
-
-    With MuJoCo's default solver settings (those of the reference) it matches to
-    rounding; with ours, to the solver's tolerance. Also pins what the reference's
-    dense reward is: -|fingertip - target| - |a|^2 with the fingertip after the step.
-    """
+def mujoco_c_errors(frame_skip: int, iterations: int, ls_iterations: int):
+    """Our MJCF stepped by MuJoCo's C library from the reference starts and actions:
+    each episode's max observation error and max dense-reward error."""
     import mujoco
 
     ref = np.load(REFERENCE)
     model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
-    if solver == "mujoco-default":
-        model.opt.iterations, model.opt.ls_iterations = 100, 50
+    model.opt.iterations, model.opt.ls_iterations = iterations, ls_iterations
     data = mujoco.MjData(model)
     fingertip = model.body("fingertip").id
-    obs_error = reward_error = 0.0
+    obs_errors, reward_errors = [], []
     for episode in range(len(ref["qpos0"])):
         mujoco.mj_resetData(model, data)
         data.qpos[:], data.qvel[:] = ref["qpos0"][episode], ref["qvel0"][episode]
+        obs_error = reward_error = 0.0
         for t, action in enumerate(ref["actions"][episode]):
             data.ctrl[:] = action
-            for _ in range(reacher.frame_skip):
+            for _ in range(frame_skip):
                 mujoco.mj_step(model, data)
             tip = data.xpos[fingertip, :2]
             obs = np.concatenate([np.cos(data.qpos[:2]), np.sin(data.qpos[:2]), data.qpos[2:],
@@ -97,8 +88,41 @@ def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(reacher,
             reward = -np.linalg.norm(tip - data.qpos[2:]) - np.sum(action**2)
             obs_error = max(obs_error, np.abs(obs - ref["observations"][episode, t + 1]).max())
             reward_error = max(reward_error, abs(reward - ref["dense_reward"][episode, t]))
+        obs_errors.append(obs_error)
+        reward_errors.append(reward_error)
+    return np.array(obs_errors), np.array(reward_errors)
+
+
+@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
+@pytest.mark.parametrize(
+    "solver, iterations, tolerance",
+    [("ours", (2, 1), 1e-6), ("mujoco-default", (100, 50), 1e-12)],
+)
+def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(
+    reacher, solver, iterations, tolerance
+):
+    """Our MJCF stepped by MuJoCo's C library: the model itself, apart from MJX.
+
+    With MuJoCo's default solver settings (those of the reference) it matches to
+    rounding; with ours, to the solver's tolerance. Also pins what the reference's
+    dense reward is: -|fingertip - target| - |a|^2 with the fingertip after the step.
+    """
+    obs_errors, reward_errors = mujoco_c_errors(reacher.frame_skip, *iterations)
+    obs_error, reward_error = obs_errors.max(), reward_errors.max()
     print(f"MuJoCo C max errors: observations {obs_error:.1e}, dense reward {reward_error:.1e}")
     assert obs_error < tolerance and reward_error < tolerance
+
+
+@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
+@pytest.mark.parametrize("ls_iterations", [1, 50])
+def test_one_newton_iteration_is_not_enough(reacher, ls_iterations):
+    """Why the MJCF keeps 2 solver iterations: with 1 (where MJX would drop its solver
+    loop) the joint-limit episodes leave the reference, whatever the line search."""
+    obs_errors, _ = mujoco_c_errors(reacher.frame_skip, 1, ls_iterations)
+    diverged = int((obs_errors > 1e-3).sum())
+    print(f"1 iteration, {ls_iterations} line-search steps: {diverged} of {len(obs_errors)} "
+          f"episodes off by > 1e-3, max error {obs_errors.max():.2f}")  # fmt: skip
+    assert diverged >= len(obs_errors) // 4 and obs_errors.max() > 1.0
 
 
 def test_reset_draws_targets_uniformly_on_the_disc(reacher):
