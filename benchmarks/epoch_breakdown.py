@@ -63,7 +63,7 @@ def stage_functions(trainer: Trainer, hp):
             sample_key, step_key = jax.random.split(key)
             batch = sample_transitions(
                 env, trainer.buffer, state.buffer, sample_key, cfg.batch_size,
-                hp.strategy, hp.k, hp.threshold,
+                hp.strategy, hp.k, hp.threshold, hp.dense,
             )  # fmt: skip
             return trainer.sac.update(sac_state, batch, step_key, hp)[0], None
 
@@ -105,7 +105,7 @@ def main(args: Args) -> None:
 
     batch = sample_transitions(
         trainer.env, trainer.buffer, state.buffer, state.key, cfg.batch_size,
-        hp.strategy, hp.k, hp.threshold,
+        hp.strategy, hp.k, hp.threshold, hp.dense,
     )  # fmt: skip
     compiled = jax.jit(sac_updates_only).lower(state, batch).compile()
     seconds = time_compiled(compiled, state, batch)

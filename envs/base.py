@@ -50,11 +50,20 @@ class GoalEnv(Env, abc.ABC):
         threshold = self.threshold if threshold is None else threshold
         return (self.goal_distance(achieved, desired) < threshold).astype(jnp.float32)
 
-    def reward(self, achieved, desired, threshold=None) -> jax.Array:
-        """Vectorized goal reward: sparse 0/-1 with the threshold, or dense -distance."""
-        if self.reward_type == "dense":
-            return -self.goal_distance(achieved, desired)
-        return self.success(achieved, desired, threshold) - 1.0
+    def reward(self, achieved, desired, threshold=None, dense=None) -> jax.Array:
+        """Vectorized goal reward: sparse 0/-1 with the threshold, or dense -distance.
+
+        `dense` (a traced bool, one per vmapped run) overrides the env's reward type,
+        so that sparse and dense runs can share one compiled program.
+        """
+        if dense is None:
+            dense = self.reward_type == "dense"
+        if isinstance(dense, bool):
+            if dense:
+                return -self.goal_distance(achieved, desired)
+            return self.success(achieved, desired, threshold) - 1.0
+        sparse = self.success(achieved, desired, threshold) - 1.0
+        return jnp.where(dense, -self.goal_distance(achieved, desired), sparse)
 
     @property
     def backend(self) -> str:

@@ -1,10 +1,10 @@
 """Run settings, split into what is compiled in and what is traced per run.
 
-Static (a new value compiles a new program): env, reward type, network sizes,
+Static (a new value compiles a new program): env, control, network sizes,
 buffer capacity, protocol sizes, relabel mode, learned alpha, and in `insert`
 mode the strategy and `k` (they set how many copies are stored).
 Traced (`HParams`, may differ between vmapped runs of one program): learning
-rate, gamma, tau, alpha, the success threshold, and in `sample` mode the
+rate, gamma, tau, alpha, the success threshold, the reward type, and in `sample` mode the
 strategy and `k`; the seed enters as the PRNG key.
 """
 
@@ -18,7 +18,11 @@ import flax.struct
 import jax.numpy as jnp
 
 from envs import ENV_NAMES, env_class, make_env
+from envs.base import REWARD_TYPES
 from mjxher import her
+
+RELABEL_MODES = ("sample", "insert")
+CONTROLS = ("ee", "joints")
 
 
 class ConfigError(ValueError):
@@ -94,6 +98,11 @@ class TrainConfig:
         if self.strategy not in her.STRATEGIES:
             choices = ", ".join(her.STRATEGIES)
             raise ConfigError(f"--strategy {self.strategy!r} is unknown; choose one of {choices}")
+        for name, choices in (("reward", REWARD_TYPES), ("relabel", RELABEL_MODES),
+                              ("control", CONTROLS)):  # fmt: skip
+            if getattr(self, name) not in choices:
+                raise ConfigError(f"--{name} {getattr(self, name)!r} is unknown; choose one of "
+                                  f"{', '.join(choices)}")  # fmt: skip
         if self.k < 0:
             raise ConfigError(f"--k must be >= 0, got {self.k}")
         if self.threshold is not None and not self.threshold > 0:
@@ -152,6 +161,7 @@ class TrainConfig:
             tau=jnp.float32(self.tau),
             alpha=jnp.float32(self.alpha),
             threshold=jnp.float32(threshold),
+            dense=jnp.bool_(self.reward == "dense"),
             strategy=jnp.int32(her.strategy_id(self.strategy)),
             k=jnp.float32(self.k),
         )
@@ -166,5 +176,6 @@ class HParams:
     tau: jnp.ndarray
     alpha: jnp.ndarray
     threshold: jnp.ndarray
+    dense: jnp.ndarray  # the reward: dense -distance where True, else sparse 0/-1
     strategy: jnp.ndarray
     k: jnp.ndarray

@@ -28,10 +28,10 @@ def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, ste
     return obs, jnp.swapaxes(actions, 0, 1)
 
 
-def episode_metrics(env: GoalEnv, obs: jax.Array, threshold: jax.Array) -> dict:
+def episode_metrics(env: GoalEnv, obs: jax.Array, threshold: jax.Array, dense=None) -> dict:
     """Success (final step within the threshold), return and final distance of episodes."""
     achieved, desired = env.achieved_goal(obs[:, 1:]), env.desired_goal(obs[:, 1:])
-    rewards = env.reward(achieved, desired, threshold)
+    rewards = env.reward(achieved, desired, threshold, dense)
     final_success = env.success(achieved[:, -1], desired[:, -1], threshold)
     return {
         "success_rate": final_success.mean(),

@@ -1,7 +1,7 @@
 """Many runs as one compiled program: a grid of settings × seeds, vmapped and sharded.
 
 Traced settings (see `mjxher.config`) vary inside one program; a grid over a
-static setting (env, reward, relabel mode; strategy and k in insert mode) runs
+static setting (env, control, relabel mode; strategy and k in insert mode) runs
 one program per value, and the sweep says so before it starts. Runs are
 sharded over the local devices (or over every host's devices after
 `jax.distributed.initialize`) along a mesh axis `runs`.
@@ -31,8 +31,8 @@ from mjxher.trainer import Trainer, distinct_buffers
 
 # Settings a grid may name, with their types; the first group is traced.
 TRACED = {"strategy": str, "k": int, "alpha": float, "learning_rate": float, "gamma": float,
-          "tau": float, "threshold": float}  # fmt: skip
-STATIC = {"env": str, "reward": str, "relabel": str, "control": str}
+          "tau": float, "threshold": float, "reward": str}  # fmt: skip
+STATIC = {"env": str, "relabel": str, "control": str}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,8 +42,8 @@ class SweepConfig:
     base: Annotated[TrainConfig, tyro.conf.arg(name="")] = TrainConfig()
     """The settings every run starts from."""
     grid: tuple[str, ...] = ()
-    """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, env,
-    reward, relabel, control. Their cartesian product, times the seeds, is the set of runs."""
+    """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, reward,
+    env, relabel, control. Their cartesian product, times the seeds, is the set of runs."""
     seeds: int = 1
     """Seeds per setting: base seed, base seed + 1, ..."""
     devices: int | None = None
@@ -101,12 +101,12 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
     return runs
 
 
-PROGRAM_KEY = ("env", "reward", "relabel", "control", "strategy", "k")
+PROGRAM_KEY = ("env", "relabel", "control", "strategy", "k")
 
 
 def static_key(run: TrainConfig) -> tuple:
     """Runs with equal keys share one compiled program."""
-    key = (run.env, run.reward, run.relabel, run.control)
+    key = (run.env, run.relabel, run.control)
     return key + ((run.strategy, run.k) if run.relabel == "insert" else ())
 
 

@@ -79,7 +79,7 @@ class Trainer:
             sample_key, step_key = jax.random.split(key)
             batch = sample_transitions(
                 self.env, self.buffer, buffer, sample_key, cfg.batch_size,
-                hp.strategy, hp.k, hp.threshold,
+                hp.strategy, hp.k, hp.threshold, hp.dense,
             )  # fmt: skip
             sac_state, metrics = self.sac.update(sac_state, batch, step_key, hp)
             metrics["relabelled_share"] = batch.relabelled.mean()
@@ -89,7 +89,8 @@ class Trainer:
             update, sac_state, jax.random.split(update_key, cfg.updates)
         )
         metrics = jax.tree.map(jnp.mean, metrics)
-        metrics["train_success_rate"] = episode_metrics(self.env, obs, hp.threshold)["success_rate"]
+        train = episode_metrics(self.env, obs, hp.threshold, hp.dense)
+        metrics["train_success_rate"] = train["success_rate"]
         return state.replace(sac=sac_state, buffer=buffer, key=key), metrics
 
     def updated_normalizer(self, sac_state, obs: jax.Array):
@@ -107,7 +108,7 @@ class Trainer:
         obs, _ = rollout(self.env, policy, key, self.config.eval_episodes, self.config.steps)
         return {
             f"eval_{name}": value
-            for name, value in episode_metrics(self.env, obs, hp.threshold).items()
+            for name, value in episode_metrics(self.env, obs, hp.threshold, hp.dense).items()
         }
 
     def epoch(self, state: TrainState, hp: HParams):

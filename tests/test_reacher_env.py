@@ -158,6 +158,10 @@ def test_rewards(reacher):
 
     dense = make_env("reacher", reward_type="dense")
     np.testing.assert_allclose(dense.reward(achieved, desired), [-0.01, -0.02])
+    # a traced flag (one per vmapped run) picks the reward whatever the env's type
+    flags = jnp.array([True, False])
+    traced = jax.vmap(reacher.reward, (0, 0, None, 0))(achieved, desired, 0.015, flags)
+    np.testing.assert_allclose(traced, [-0.01, -1.0])
 
 
 def test_unknown_env_and_reward_are_refused():

@@ -34,6 +34,7 @@ def test_grid_is_the_cartesian_product_times_seeds():
         for seed in (0, 1, 2)
     }  # fmt: skip
     assert len(group_runs(runs)) == 1  # all traced: one program
+    assert len(group_runs(expand(SweepConfig(base=TINY, grid=("reward=sparse,dense",))))) == 1
 
 
 def test_static_settings_split_programs():
@@ -46,7 +47,9 @@ def test_static_settings_split_programs():
 @pytest.mark.parametrize(
     "grid, message",
     [(("k=1,x",), "are not ints"), (("depth=3",), "cannot sweep 'depth'"),
-     (("k",), "name=v1,v2"), (("k=-1,2",), "--k must be >= 0")],
+     (("k",), "name=v1,v2"), (("k=-1,2",), "--k must be >= 0"),
+     (("reward=sparse,shaped",), "--reward 'shaped' is unknown"),
+     (("relabel=insert,later",), "--relabel 'later' is unknown")],
 )  # fmt: skip
 def test_bad_grids_are_refused(grid, message):
     with pytest.raises(ConfigError, match=message):
@@ -69,7 +72,8 @@ def stopped_and_resumed(tmp_path_factory):
     then rerun with the same command: what both calls returned and printed."""
     out = tmp_path_factory.mktemp("sweep")
     base = dataclasses.replace(TINY, epochs=2, checkpoint=True, out_dir=out)
-    sweep = SweepConfig(base=base, grid=("strategy=future,final", "alpha=0.05,0.2"), name="s")
+    grid = ("strategy=future,final", "alpha=0.05,0.2", "reward=sparse,dense")
+    sweep = SweepConfig(base=base, grid=grid, name="s")
     real_epoch, seen = SweepProgram.epoch, []
 
     def epoch_then_interrupt(self, state):
@@ -96,7 +100,7 @@ def sweep_result(stopped_and_resumed):
 def test_sweep_row_equals_the_single_run_with_its_settings(sweep_result, tmp_path):
     sweep, result = sweep_result
     runs = expand(sweep)
-    for index in (0, 3):
+    for index in (0, 7):  # future, alpha 0.05, sparse; final, alpha 0.2, dense
         run = dataclasses.replace(runs[index], epochs=1, checkpoint=False, out_dir=tmp_path,
                                   run_name=f"single{index}")  # fmt: skip
         train(run, print_fn=lambda *_: None, tensorboard=False)
@@ -113,10 +117,10 @@ def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
     out = Path(result["dir"])
     header = (out / "results.csv").read_text().splitlines()[0].split(",")
     for column in ("run", "strategy", "k", "alpha", "learning_rate", "gamma", "tau", "threshold",
-                   "seed", "epoch", "eval_success_rate"):  # fmt: skip
+                   "reward", "seed", "epoch", "eval_success_rate"):  # fmt: skip
         assert column in header
     summary = (out / "summary.csv").read_text().splitlines()
-    assert len(summary) == 1 + 4 and "final_success_mean" in summary[0]
+    assert len(summary) == 1 + 8 and "final_success_mean" in summary[0]
     assert "first_epoch_90_mean" in summary[0]
 
 
@@ -130,7 +134,7 @@ def test_a_stopped_sweep_resumes_where_it_stopped(stopped_and_resumed):
     rows = run.result["rows"]
     assert [row for row in rows if row["epoch"] == 1] == run.first  # read back from results.csv
     second = [row for row in rows if row["epoch"] == 2]
-    assert sorted(row["run"] for row in second) == [0, 1, 2, 3]  # one program: position = run
+    assert sorted(row["run"] for row in second) == list(range(8))  # one program: position = run
     for row in second:
         for name in COMPARED:
             assert row[name] == float(run.seen[1][name][row["run"]]), (name, row["run"])
