@@ -1,0 +1,106 @@
+"""What one batched env step compiles to: kernels and while loops in XLA's optimized HLO.
+
+On a GPU, each kernel is a launch and each while-loop iteration a host round trip
+for its condition, so these counts are what the step's latency at small batches is
+made of. Counted per computation: instructions that launch work (fusions, library
+calls, copies, ...), not those that only name buffers (parameters, tuples, bitcasts).
+
+python benchmarks/step_kernels.py --env reacher --batch 16 --out results/step_kernels
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+import jax
+import tyro
+
+from envs import make_env
+from mjxher.provenance import provenance
+
+NO_LAUNCH = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast", "while",
+             "conditional", "call", "after-all", "partition-id", "replica-id"}  # fmt: skip
+INSTRUCTION = re.compile(r"^\s*(?:ROOT\s+)?%?[\w.\-]+ = [^=]*?\s([a-z][\w\-]*)\(")
+COMPUTATION = re.compile(r"^(ENTRY\s+)?%?([\w.\-]+) .*\{\s*$")
+WHILE_BODY = re.compile(r"body=%?([\w.\-]+)")
+TRIP_COUNT = re.compile(r'"known_trip_count":\{"n":"(\d+)"')
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    env: str = "reacher"
+    """Env name."""
+    batch: int = 16
+    """Envs stepped in lockstep."""
+    out: Path = Path("results/step_kernels")
+    """Output path stem (.json is written)."""
+
+
+def count_kernels(hlo_text: str) -> dict:
+    """Kernel-launching instructions per computation, and each while loop's body."""
+    computations, current, entry = {}, None, None
+    for line in hlo_text.splitlines():
+        header = COMPUTATION.match(line)
+        if header:
+            current = header.group(2)
+            computations[current] = {"kernels": 0, "loops": []}
+            entry = current if header.group(1) else entry
+            continue
+        op = INSTRUCTION.match(line)
+        if current is None or not op:
+            continue
+        if op.group(1) == "while":
+            trips = TRIP_COUNT.search(line)
+            computations[current]["loops"].append(
+                {"body": WHILE_BODY.search(line).group(1),
+                 "known_trip_count": int(trips.group(1)) if trips else None}
+            )  # fmt: skip
+        elif op.group(1) not in NO_LAUNCH:
+            computations[current]["kernels"] += 1
+    return {"entry": entry, "computations": computations}
+
+
+def loop_tree(counts: dict, name: str) -> dict:
+    """The computation's kernels and, nested, those of the loops it runs."""
+    node = counts["computations"][name]
+    return {
+        "kernels": node["kernels"],
+        "loops": [
+            {"known_trip_count": loop["known_trip_count"], **loop_tree(counts, loop["body"])}
+            for loop in node["loops"]
+        ],
+    }
+
+
+def summarize(tree: dict) -> dict:
+    """Loops, and kernels per step with each loop's trips (a loop of unknown trips once)."""
+    loops = unknown = 0
+    kernels = tree["kernels"]
+    for loop in tree["loops"]:
+        inner = summarize(loop)
+        trips = loop["known_trip_count"] or 1
+        loops += 1 + inner["loops"]
+        unknown += (loop["known_trip_count"] is None) + inner["loops_of_unknown_trips"]
+        kernels += trips * inner["kernels_per_step"]
+    return {"loops": loops, "loops_of_unknown_trips": unknown, "kernels_per_step": kernels}
+
+
+def main(args: Args) -> None:
+    env = make_env(args.env)
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), args.batch))
+    actions = jax.numpy.zeros((args.batch, env.action_size))
+    compiled = jax.jit(jax.vmap(env.step)).lower(states, actions).compile()
+    counts = count_kernels(compiled.as_text())
+    tree = loop_tree(counts, counts["entry"])
+    meta = {**provenance(), "env": args.env, "batch": args.batch}
+    result = {"meta": meta, "summary": summarize(tree), "step": tree}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps({"meta": meta, "summary": result["summary"]}, indent=1))
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
