@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def sweep_main(sweep: SweepConfig) -> int:
-    from mjxher.sweep import expand, run_sweep
+    from mjxher.sweep import expand, parse_grid, run_sweep
 
     expand(sweep)  # every run validated before anything is compiled
     if sweep.distributed:
@@ -89,9 +89,10 @@ def sweep_main(sweep: SweepConfig) -> int:
         print("interrupted: the finished epochs are in the sweep's results.csv", file=sys.stderr)
         return 130
     print(f"done: {len(result['summary'])} setups, results in {result['dir']}")
+    axes = list(parse_grid(sweep.grid)) or ["strategy"]  # a setup is named by what varies
     for row in result["summary"]:
         print(
-            f"  {row['strategy']:>7} k={row['k']} alpha={row['alpha']} lr={row['learning_rate']}"
+            "  " + " ".join(f"{axis}={row[axis]}" for axis in axes) + f" ({row['seeds']} seeds)"
             f"  final {row['final_success_mean']:6.1%} [{row['final_success_min']:.0%}, "
             f"{row['final_success_max']:.0%}]  best {row['best_success_mean']:6.1%}"
         )

@@ -3,7 +3,8 @@
 On a GPU, each kernel is a launch and each while-loop iteration a host round trip
 for its condition, so these counts are what the step's latency at small batches is
 made of. Counted per computation: instructions that launch work (fusions, library
-calls, copies, ...), not those that only name buffers (parameters, tuples, bitcasts).
+calls, copies, ...), not those that only name buffers (parameters, tuples, bitcasts);
+a loop's trip counts its body and its condition.
 
 python benchmarks/step_kernels.py --env reacher --batch 16 --out results/step_kernels
 """
@@ -26,6 +27,8 @@ NO_LAUNCH = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast", "
 INSTRUCTION = re.compile(r"^\s*(?:ROOT\s+)?%?[\w.\-]+ = [^=]*?\s([a-z][\w\-]*)\(")
 COMPUTATION = re.compile(r"^(ENTRY\s+)?%?([\w.\-]+) .*\{\s*$")
 WHILE_BODY = re.compile(r"body=%?([\w.\-]+)")
+WHILE_CONDITION = re.compile(r"condition=%?([\w.\-]+)")
+CALLED = re.compile(r"to_apply=%?([\w.\-]+)")
 TRIP_COUNT = re.compile(r'"known_trip_count":\{"n":"(\d+)"')
 
 
@@ -40,13 +43,13 @@ class Args:
 
 
 def count_kernels(hlo_text: str) -> dict:
-    """Kernel-launching instructions per computation, and each while loop's body."""
+    """Kernel-launching instructions per computation, its while loops and its calls."""
     computations, current, entry = {}, None, None
     for line in hlo_text.splitlines():
         header = COMPUTATION.match(line)
         if header:
             current = header.group(2)
-            computations[current] = {"kernels": 0, "loops": []}
+            computations[current] = {"kernels": 0, "loops": [], "calls": []}
             entry = current if header.group(1) else entry
             continue
         op = INSTRUCTION.match(line)
@@ -54,25 +57,35 @@ def count_kernels(hlo_text: str) -> dict:
             continue
         if op.group(1) == "while":
             trips = TRIP_COUNT.search(line)
-            computations[current]["loops"].append(
-                {"body": WHILE_BODY.search(line).group(1),
-                 "known_trip_count": int(trips.group(1)) if trips else None}
-            )  # fmt: skip
+            computations[current]["loops"].append({
+                "body": WHILE_BODY.search(line).group(1),
+                "condition": WHILE_CONDITION.search(line).group(1),
+                "known_trip_count": int(trips.group(1)) if trips else None,
+            })  # fmt: skip
+        elif op.group(1) == "call":  # XLA:CPU wraps loops in calls; they run inline
+            computations[current]["calls"].append(CALLED.search(line).group(1))
         elif op.group(1) not in NO_LAUNCH:
             computations[current]["kernels"] += 1
     return {"entry": entry, "computations": computations}
 
 
 def loop_tree(counts: dict, name: str) -> dict:
-    """The computation's kernels and, nested, those of the loops it runs."""
+    """The computation's kernels and, nested, its loops (each trip: body and condition)."""
     node = counts["computations"][name]
-    return {
-        "kernels": node["kernels"],
-        "loops": [
-            {"known_trip_count": loop["known_trip_count"], **loop_tree(counts, loop["body"])}
-            for loop in node["loops"]
-        ],
-    }
+    tree = {"kernels": node["kernels"], "loops": []}
+    for called in node["calls"]:
+        inline = loop_tree(counts, called)
+        tree["kernels"] += inline["kernels"]
+        tree["loops"] += inline["loops"]
+    for loop in node["loops"]:
+        body = loop_tree(counts, loop["body"])
+        condition = loop_tree(counts, loop["condition"])
+        tree["loops"].append({
+            "known_trip_count": loop["known_trip_count"],
+            "kernels": body["kernels"] + condition["kernels"],
+            "loops": body["loops"] + condition["loops"],
+        })  # fmt: skip
+    return tree
 
 
 def summarize(tree: dict) -> dict:

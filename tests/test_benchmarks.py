@@ -1,0 +1,23 @@
+"""The benchmarks' own logic: what the kernel count reads from optimized HLO."""
+
+import jax
+import jax.numpy as jnp
+
+from benchmarks.step_kernels import count_kernels, loop_tree, summarize
+
+
+def test_kernel_count_finds_loops_and_their_trip_counts():
+    def program(x):
+        x = jax.lax.fori_loop(0, 7, lambda i, y: jnp.sin(y) * y + i, x)
+        return jax.lax.while_loop(lambda y: y.sum() < 1e3, lambda y: jnp.exp(y) + 1, x)
+
+    compiled = jax.jit(program).lower(jnp.ones(8)).compile()
+    counts = count_kernels(compiled.as_text())
+    tree = loop_tree(counts, counts["entry"])
+    summary = summarize(tree)
+    assert summary["loops"] == 2 and summary["loops_of_unknown_trips"] == 1
+    assert sorted(str(loop["known_trip_count"]) for loop in tree["loops"]) == ["7", "None"]
+    assert all(loop["kernels"] >= 1 for loop in tree["loops"])
+    # the fori loop's body counts 7 times, the while loop's once
+    fori = next(loop for loop in tree["loops"] if loop["known_trip_count"] == 7)
+    assert summary["kernels_per_step"] >= tree["kernels"] + 7 * fori["kernels"] + 1
