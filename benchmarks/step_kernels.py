@@ -28,6 +28,8 @@ INSTRUCTION = re.compile(r"^\s*(?:ROOT\s+)?%?[\w.\-]+ = [^=]*?\s([a-z][\w\-]*)\(
 COMPUTATION = re.compile(r"^(ENTRY\s+)?%?([\w.\-]+) .*\{\s*$")
 WHILE_BODY = re.compile(r"body=%?([\w.\-]+)")
 WHILE_CONDITION = re.compile(r"condition=%?([\w.\-]+)")
+COMMENT = re.compile(r"/\*.*?\*/")
+WHILE_INSTRUCTION = re.compile(r"\s(?:ROOT\s+)?%?[\w.\-]+ = [^=]*?\swhile\(")
 CALLED = re.compile(r"to_apply=%?([\w.\-]+)")
 TRIP_COUNT = re.compile(r'"known_trip_count":\{"n":"(\d+)"')
 
@@ -39,13 +41,13 @@ class Args:
     batch: int = 16
     """Envs stepped in lockstep."""
     out: Path = Path("results/step_kernels")
-    """Output path stem (.json is written)."""
+    """Output path stem (.json and the optimized HLO as .hlo.txt are written)."""
 
 
 def count_kernels(hlo_text: str) -> dict:
     """Kernel-launching instructions per computation, its while loops and its calls."""
     computations, current, entry = {}, None, None
-    for line in hlo_text.splitlines():
+    for line in COMMENT.sub("", hlo_text).splitlines():  # /*index=5*/ in long tuples
         header = COMPUTATION.match(line)
         if header:
             current = header.group(2)
@@ -106,12 +108,22 @@ def main(args: Args) -> None:
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), args.batch))
     actions = jax.numpy.zeros((args.batch, env.action_size))
     compiled = jax.jit(jax.vmap(env.step)).lower(states, actions).compile()
-    counts = count_kernels(compiled.as_text())
+    hlo = compiled.as_text()
+    counts = count_kernels(hlo)
     tree = loop_tree(counts, counts["entry"])
+    summary = summarize(tree)
+    # A loop reached through a construct the counter does not follow would be missed
+    # silently; the text's own count of while instructions shows it.
+    summary["while_instructions_in_hlo"] = len(WHILE_INSTRUCTION.findall(COMMENT.sub("", hlo)))
+    found, reached = summary["while_instructions_in_hlo"], summary["loops"]
+    if found != reached:
+        print(f"warning: {found} while loops in the HLO, {reached} reached from the entry: "
+              "the kernel count is incomplete")  # fmt: skip
     meta = {**provenance(), "env": args.env, "batch": args.batch}
-    result = {"meta": meta, "summary": summarize(tree), "step": tree}
+    result = {"meta": meta, "summary": summary, "step": tree}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
+    args.out.with_suffix(".hlo.txt").write_text(hlo)
     print(json.dumps({"meta": meta, "summary": result["summary"]}, indent=1))
 
 

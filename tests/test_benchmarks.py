@@ -8,8 +8,9 @@ from benchmarks.step_kernels import count_kernels, loop_tree, summarize
 
 def test_kernel_count_finds_loops_and_their_trip_counts():
     def program(x):
-        x = jax.lax.fori_loop(0, 7, lambda i, y: jnp.sin(y) * y + i, x)
-        return jax.lax.while_loop(lambda y: y.sum() < 1e3, lambda y: jnp.exp(y) + 1, x)
+        # seven carried arrays: XLA then writes /*index=5*/ inside the loop's tuple shape
+        carry = jax.lax.fori_loop(0, 7, lambda i, c: [jnp.sin(y) * y + i for y in c], [x] * 7)
+        return jax.lax.while_loop(lambda y: y.sum() < 1e3, lambda y: jnp.exp(y) + 1, sum(carry))
 
     compiled = jax.jit(program).lower(jnp.ones(8)).compile()
     counts = count_kernels(compiled.as_text())
