@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# The GPU figures of docs/, one step at a time, in the order we need them:
+#   bash benchmarks/reproduce.sh STEP OUT_DIR
+# Steps: kablation, panda, scaling, envstep, kernels, brax-sac, breakdown, all.
+# Each writes its tables and a log under OUT_DIR and stops at its own time limit
+# (seconds, in the table below), so that one step never eats the next one's time.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+step=${1:?usage: reproduce.sh STEP OUT_DIR}
+out=${2:?usage: reproduce.sh STEP OUT_DIR}
+mkdir -p "$out"
+export PYTHONUNBUFFERED=1
+
+run() {  # run NAME LIMIT COMMAND...: the command's output in OUT_DIR/NAME.log
+  local name=$1 limit=$2
+  shift 2
+  echo "== $name (at most ${limit} s): $*"
+  timeout "$limit" "$@" >"$out/$name.log" 2>&1
+  echo "rc=$?" >>"$out/$name.log"
+  tail -n 3 "$out/$name.log"
+}
+
+case $step in
+  kablation)  # issue 4: 5 strategies x 4 k x 5 seeds, the report's protocol, one program
+    run kablation 570 python train.py sweep --grid strategy=final,kfinal,future,episode,random \
+      k=1,2,4,8 --seeds 5 --no-checkpoint --out-dir "$out" --name kablation ;;
+  panda)  # issue 3: HER sparse, SAC sparse, SAC dense (and HER dense), 40 epochs, one program
+    run panda 570 python train.py sweep --env panda-reach --grid strategy=future,none \
+      reward=sparse,dense --no-checkpoint --out-dir "$out" --name panda ;;
+  scaling)  # issue 4: updates/s, env steps/s and s/epoch against the number of runs
+    run scaling 570 python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 \
+      --out "$out/scaling" ;;
+  envstep)  # issue 5: env stepping, ours beside brax's reacher, 1k to 256k envs
+    run envstep-reacher 300 python benchmarks/env_step.py --env reacher --brax-peer \
+      --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-reacher" ;;
+  kernels)  # issue 5: kernels and loops per 16-env step
+    run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
+    run kernels-panda 120 python benchmarks/step_kernels.py --env panda-reach --out "$out/kernels-panda" ;;
+  brax-sac)  # issue 5: brax's SAC trainer on brax's reacher
+    run brax-sac 400 python benchmarks/brax_sac.py --num-envs 16 128 1024 --out "$out/brax-sac" ;;
+  breakdown)  # issue 5: where a report epoch goes
+    run breakdown 400 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
+  all)
+    for each in kablation panda scaling envstep kernels brax-sac breakdown; do
+      bash "$0" "$each" "$out"
+    done ;;
+  *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;
+esac
