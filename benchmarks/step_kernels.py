@@ -1,7 +1,7 @@
 """What one batched env step compiles to: kernels and while loops in XLA's optimized HLO.
 
-On a GPU, each kernel is a launch and each while-loop iteration a host round trip
-for its condition, so these counts are what the step's latency at small batches is
+On a GPU, each kernel is a launch and each iteration of a loop of unknown trip count
+a host round trip for its condition, so these counts are what the step's latency at small batches is
 made of. Counted per computation: instructions that launch work (fusions, library
 calls, copies, ...), not those that only name buffers (parameters, tuples, bitcasts);
 a loop's trip counts its body and its condition.
