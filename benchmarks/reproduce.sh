@@ -29,6 +29,7 @@ case $step in
       reward=sparse,dense --no-checkpoint --out-dir "$out" --name panda ;;
   scaling)  # issue 4: updates/s, env steps/s and s/epoch against the number of runs
     run scaling 570 python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 \
+      --compile-threads 5 \
       --out "$out/scaling" ;;
   envstep)  # issue 5: env stepping, ours beside brax's reacher, 1k to 256k envs
     run envstep-reacher 300 python benchmarks/env_step.py --env reacher --brax-peer \

@@ -9,6 +9,7 @@ peak device memory. Settings are the report's unless overridden with `--base.*`.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import time
 from pathlib import Path
@@ -30,17 +31,34 @@ class Args:
     """Numbers of vmapped runs."""
     epochs: int = 2
     """Timed epochs per R (after one untimed warm-up epoch)."""
+    compile_threads: int = 1
+    """Programs compiled side by side (all of them compile before the first is timed);
+    above 1, each compile time includes waiting for the others."""
     out: Path = Path("results/train_throughput")
     """Output path stem (.json and .md are written)."""
 
 
-def measure(base: TrainConfig, runs: int, epochs: int) -> dict:
-    program = SweepProgram(expand(SweepConfig(base=base, seeds=runs)))
+def compile_all(programs: list[SweepProgram], threads: int) -> tuple[list[float], float]:
+    """Compile every program from its state's shapes, `threads` at a time.
+
+    XLA compiles with the GIL released, so on a many-core host the programs of all R
+    compile side by side; each one's seconds then include waiting for the others."""
+
+    def one(program):
+        start = time.perf_counter()
+        program.compile(program.state_shape)
+        return time.perf_counter() - start
+
+    start = time.perf_counter()
+    with concurrent.futures.ThreadPoolExecutor(max_workers=threads) as pool:
+        seconds = list(pool.map(one, programs))
+    return seconds, time.perf_counter() - start
+
+
+def measure(base: TrainConfig, program: SweepProgram, epochs: int) -> dict:
+    runs = len(program.runs)
     plan = program.check_memory(None)
     state = program.init()
-    start = time.perf_counter()
-    program.compile(state)
-    compile_s = time.perf_counter() - start
     state, _ = program.epoch(state)  # warm-up
     start = time.perf_counter()
     for _ in range(epochs):
@@ -49,7 +67,6 @@ def measure(base: TrainConfig, runs: int, epochs: int) -> dict:
     seconds = (time.perf_counter() - start) / epochs
     return {
         "runs": runs,
-        "compile_s": compile_s,
         "seconds_per_epoch": seconds,
         "updates_per_s": runs * base.cycles * base.updates / seconds,
         "env_steps_per_s": runs * base.cycles * base.episodes * base.steps / seconds,
@@ -61,12 +78,19 @@ def measure(base: TrainConfig, runs: int, epochs: int) -> dict:
 
 
 def main(args: Args) -> None:
+    programs = [SweepProgram(expand(SweepConfig(base=args.base, seeds=r))) for r in args.runs]
+    for program in programs:  # before any compile: a sweep that cannot fit stops here
+        program.check_memory(None)
+    compile_seconds, compile_wall = compile_all(programs, args.compile_threads)
+    print(f"compiled {len(programs)} programs in {compile_wall:.1f} s "
+          f"({args.compile_threads} at a time)", flush=True)  # fmt: skip
     rows = []
     columns = ["runs", "seconds_per_epoch", "updates_per_s", "env_steps_per_s", "report_run_s",
                "compile_s", "state_mib_per_device", "peak_mib"]  # fmt: skip
-    meta = {**provenance(), "base": {k: str(v) for k, v in dataclasses.asdict(args.base).items()}}
-    for runs in args.runs:
-        rows.append(measure(args.base, runs, args.epochs))
+    meta = {**provenance(), "base": {k: str(v) for k, v in dataclasses.asdict(args.base).items()},
+            "compile_threads": args.compile_threads, "compile_wall_s": compile_wall}  # fmt: skip
+    for program, compile_s in zip(programs, compile_seconds, strict=True):
+        rows.append({**measure(args.base, program, args.epochs), "compile_s": compile_s})
         print(rows[-1], flush=True)
         write_results(args.out, rows, columns, meta)  # after each R: a stopped run keeps its rows
 
