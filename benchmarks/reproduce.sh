@@ -32,7 +32,7 @@ case $step in
       --compile-threads 5 \
       --out "$out/scaling" ;;
   envstep)  # issue 5: env stepping, ours beside brax's reacher, 1k to 256k envs
-    run envstep-reacher 300 python benchmarks/env_step.py --env reacher --brax-peer \
+    run envstep-reacher 450 python benchmarks/env_step.py --env reacher --brax-peer \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-reacher" ;;
   kernels)  # issue 5: kernels and loops per 16-env step
     run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
