@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: kablation, panda, scaling, envstep, kernels, brax-sac, breakdown, all.
+# Steps: kablation, panda, scaling, envstep, flags, kernels, brax-sac, breakdown, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in the table below), so that one step never eats the next one's time.
 set -uo pipefail
@@ -34,6 +34,15 @@ case $step in
   envstep)  # issue 5: env stepping, ours beside brax's reacher, 1k to 256k envs
     run envstep-reacher 450 python benchmarks/env_step.py --env reacher --brax-peer \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-reacher" ;;
+  flags)  # issue 5: XLA flags against the 16- and 1,024-env Reacher step, one process each
+    graphs="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
+    graphs="$graphs --xla_gpu_graph_min_graph_size=1"
+    for variant in default "command-buffers:$graphs" "no-autotune:--xla_gpu_autotune_level=0"; do
+      name=${variant%%:*}
+      flags=""; [[ $variant == *:* ]] && flags=${variant#*:}
+      XLA_FLAGS="$flags" run "flags-$name" 150 python benchmarks/env_step.py --env reacher \
+        --batch-sizes 16 1024 --out "$out/flags-$name"
+    done ;;
   kernels)  # issue 5: kernels and loops per 16-env step
     run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
     run kernels-panda 120 python benchmarks/step_kernels.py --env panda-reach --out "$out/kernels-panda" ;;
@@ -42,7 +51,7 @@ case $step in
   breakdown)  # issue 5: where a report epoch goes
     run breakdown 400 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
   all)
-    for each in kablation panda scaling envstep kernels brax-sac breakdown; do
+    for each in kablation panda scaling envstep flags kernels brax-sac breakdown; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;
