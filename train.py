@@ -15,7 +15,7 @@ from typing import Annotated
 import tyro
 
 from mjxher.config import ConfigError, TrainConfig
-from mjxher.sweep import SweepConfig
+from mjxher.grid import SweepConfig
 
 REPORT = TrainConfig()
 # The report's protocol for 3 epochs: on a 2-core CPU about 3 minutes after a
@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def sweep_main(sweep: SweepConfig) -> int:
-    from mjxher.sweep import expand, parse_grid, run_sweep
+    from mjxher.grid import expand, parse_grid
+    from mjxher.sweep import run_sweep
 
     expand(sweep)  # every run validated before anything is compiled
     if sweep.distributed:

@@ -19,8 +19,9 @@ import tyro
 
 from benchmarks.common import peak_memory_bytes, write_results
 from mjxher.config import TrainConfig
+from mjxher.grid import SweepConfig, expand
 from mjxher.provenance import provenance
-from mjxher.sweep import SweepConfig, SweepProgram, expand
+from mjxher.sweep import SweepProgram
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,126 +1,29 @@
 """Many runs as one compiled program: a grid of settings × seeds, vmapped and sharded.
 
-Traced settings (see `mjxher.config`) vary inside one program; a grid over a
-static setting (env, control, relabel mode; strategy and k in insert mode) runs
-one program per value, and the sweep says so before it starts. Runs are
-sharded over the local devices (or over every host's devices after
-`jax.distributed.initialize`) along a mesh axis `runs`.
+The grid (`mjxher.grid`) groups runs by their static settings; each group is one
+program, and the sweep says so before it starts. Runs are sharded over the local
+devices (or over every host's devices after `jax.distributed.initialize`) along a
+mesh axis `runs`. Results go to tidy tables (`mjxher.sweep_tables`).
 """
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-import itertools
 import json
 import time
 from pathlib import Path
-from typing import Annotated
 
 import jax
 import numpy as np
-import tyro
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjxher.checkpoint import Checkpointer
 from mjxher.config import ConfigError, TrainConfig
+from mjxher.grid import PROGRAM_KEY, SweepConfig, expand, group_runs, run_settings
 from mjxher.provenance import provenance
-from mjxher.run import config_to_json, summarize
+from mjxher.run import config_to_json
+from mjxher.sweep_tables import read_rows, summarize_setups, write_csv
 from mjxher.trainer import Trainer, distinct_buffers
-
-# Settings a grid may name, with their types; the first group is traced.
-TRACED = {"strategy": str, "k": int, "alpha": float, "learning_rate": float, "gamma": float,
-          "tau": float, "threshold": float, "reward": str}  # fmt: skip
-STATIC = {"env": str, "relabel": str, "control": str}
-
-
-@dataclasses.dataclass(frozen=True)
-class SweepConfig:
-    """A grid of runs trained together; every other option is the base run's."""
-
-    base: Annotated[TrainConfig, tyro.conf.arg(name="")] = TrainConfig()
-    """The settings every run starts from."""
-    grid: tuple[str, ...] = ()
-    """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, reward,
-    env, relabel, control. Their cartesian product, times the seeds, is the set of runs."""
-    seeds: int = 1
-    """Seeds per setting: base seed, base seed + 1, ..."""
-    devices: int | None = None
-    """Devices to shard the runs over (default: every device of every host)."""
-    memory_limit_gb: float | None = None
-    """Device memory to plan with, per device (default: what the device reports)."""
-    name: str | None = None
-    """Sweep directory name under the base out-dir (default: sweep and a timestamp)."""
-    distributed: bool = False
-    """Call jax.distributed.initialize() first (one process per host); on a cluster JAX
-    detects (SLURM, Open MPI, ...) the next three may stay unset."""
-    coordinator_address: str | None = None
-    """host:port of process 0, for jax.distributed.initialize."""
-    num_processes: int | None = None
-    """Number of processes (hosts), for jax.distributed.initialize."""
-    process_id: int | None = None
-    """This process's id in [0, num_processes), for jax.distributed.initialize."""
-
-
-def parse_grid(grid: tuple[str, ...]) -> dict[str, list]:
-    """`("k=1,2", "strategy=final,future")` -> `{"k": [1, 2], "strategy": [...]}`."""
-    axes = {}
-    kinds = {**TRACED, **STATIC}
-    for item in grid:
-        name, sep, values = item.partition("=")
-        name = name.strip().replace("-", "_")
-        if not sep or not values:
-            raise ConfigError(f"--grid item {item!r} is not of the form name=v1,v2,...")
-        if name not in kinds:
-            raise ConfigError(f"--grid cannot sweep {name!r}; it sweeps {', '.join(kinds)}")
-        try:
-            axes[name] = [kinds[name](value.strip()) for value in values.split(",")]
-        except ValueError:
-            raise ConfigError(
-                f"--grid {name}: {values!r} are not {kinds[name].__name__}s"
-            ) from None
-    return axes
-
-
-def expand(sweep: SweepConfig) -> list[TrainConfig]:
-    """Every run of the sweep: the grid's cartesian product, then the seeds; all validated."""
-    if sweep.seeds < 1:
-        raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
-    axes = parse_grid(sweep.grid)
-    runs = []
-    for values in itertools.product(*axes.values()):
-        for offset in range(sweep.seeds):
-            settings = dict(zip(axes, values, strict=True), seed=sweep.base.seed + offset)
-            run = dataclasses.replace(sweep.base, **settings)
-            try:
-                run.validate()
-            except ConfigError as error:
-                raise ConfigError(f"sweep run {settings}: {error}") from None
-            runs.append(run)
-    return runs
-
-
-PROGRAM_KEY = ("env", "relabel", "control", "strategy", "k")
-
-
-def static_key(run: TrainConfig) -> tuple:
-    """Runs with equal keys share one compiled program."""
-    key = (run.env, run.relabel, run.control)
-    return key + ((run.strategy, run.k) if run.relabel == "insert" else ())
-
-
-def group_runs(runs: list[TrainConfig]) -> dict[tuple, list[int]]:
-    groups: dict[tuple, list[int]] = {}
-    for index, run in enumerate(runs):
-        groups.setdefault(static_key(run), []).append(index)
-    return groups
-
-
-def run_settings(run: TrainConfig) -> dict:
-    """The swept settings of a run, with the threshold resolved to the env's default."""
-    names = [*TRACED, *STATIC, "seed"]
-    return {**{name: getattr(run, name) for name in names}, "threshold": run.resolved_threshold}
 
 
 class SweepProgram:
@@ -266,54 +169,7 @@ def _previous_rows(out: Path, settings: list[dict]) -> list[dict]:
         )
     if not (out / "results.csv").exists():
         return []
-    with open(out / "results.csv", newline="") as f:
-        return [_typed(row) for row in csv.DictReader(f)]
-
-
-def _typed(row: dict) -> dict:
-    """A results.csv row with the types it was written with."""
-    kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int}
-    return {name: kinds.get(name, float)(value) for name, value in row.items()}
-
-
-def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:
-    """Per setup (all settings but the seed): final and best success over seeds."""
-    by_run: dict[int, list[dict]] = {}
-    for row in rows:
-        by_run.setdefault(row["run"], []).append(row)
-    setups: dict[tuple, list[list[dict]]] = {}
-    for history in by_run.values():
-        settings = {k: v for k, v in history[0].items() if k in (*TRACED, *STATIC)}
-        setups.setdefault(tuple(settings.items()), []).append(history)
-    summary = []
-    first_key = f"first_epoch_success_{int(target * 100)}"
-    for settings, histories in setups.items():
-        runs = [summarize(history, target) for history in histories]
-        final = [run["final_success_rate"] for run in runs]
-        best = [run["best_success_rate"] for run in runs]
-        reached = [run[first_key] for run in runs if run[first_key] is not None]
-        summary.append({
-            **dict(settings),
-            "seeds": len(histories),
-            "final_success_mean": float(np.mean(final)),
-            "final_success_min": float(np.min(final)),
-            "final_success_max": float(np.max(final)),
-            "best_success_mean": float(np.mean(best)),
-            "best_success_min": float(np.min(best)),
-            "best_success_max": float(np.max(best)),
-            f"first_epoch_{int(target * 100)}_mean": float(np.mean(reached)) if reached else None,
-            f"seeds_reaching_{int(target * 100)}": len(reached),
-        })  # fmt: skip
-    return summary
-
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    if not rows:
-        return
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    return read_rows(out / "results.csv")
 
 
 def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from mjxher import ConfigError, TrainConfig
+from mjxher.grid import SweepConfig, expand, group_runs
 from mjxher.run import train
-from mjxher.sweep import SweepConfig, SweepProgram, expand, group_runs, run_sweep
+from mjxher.sweep import SweepProgram, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = TrainConfig(
@@ -147,7 +148,8 @@ def test_a_stopped_sweep_resumes_where_it_stopped(stopped_and_resumed):
 SHARDED_SCRIPT = """
 import dataclasses, json, sys
 from mjxher import TrainConfig
-from mjxher.sweep import SweepConfig, run_sweep
+from mjxher.grid import SweepConfig
+from mjxher.sweep import run_sweep
 base = TrainConfig(**json.loads(sys.argv[1]), out_dir=sys.argv[2])
 results = {}
 for devices in (4, 1):

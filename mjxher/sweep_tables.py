@@ -1,0 +1,63 @@
+"""A sweep's tidy tables: run × epoch rows in results.csv, and the summary per setup."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from mjxher.grid import STATIC, TRACED
+from mjxher.run import summarize
+
+
+def read_rows(path: Path) -> list[dict]:
+    """Every row of a results.csv, typed as it was written (a stopped sweep's, say)."""
+    with open(path, newline="") as f:
+        return [_typed(row) for row in csv.DictReader(f)]
+
+
+def _typed(row: dict) -> dict:
+    """A results.csv row with the types it was written with."""
+    kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int}
+    return {name: kinds.get(name, float)(value) for name, value in row.items()}
+
+
+def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:
+    """Per setup (all settings but the seed): final and best success over seeds."""
+    by_run: dict[int, list[dict]] = {}
+    for row in rows:
+        by_run.setdefault(row["run"], []).append(row)
+    setups: dict[tuple, list[list[dict]]] = {}
+    for history in by_run.values():
+        settings = {k: v for k, v in history[0].items() if k in (*TRACED, *STATIC)}
+        setups.setdefault(tuple(settings.items()), []).append(history)
+    summary = []
+    first_key = f"first_epoch_success_{int(target * 100)}"
+    for settings, histories in setups.items():
+        runs = [summarize(history, target) for history in histories]
+        final = [run["final_success_rate"] for run in runs]
+        best = [run["best_success_rate"] for run in runs]
+        reached = [run[first_key] for run in runs if run[first_key] is not None]
+        summary.append({
+            **dict(settings),
+            "seeds": len(histories),
+            "final_success_mean": float(np.mean(final)),
+            "final_success_min": float(np.min(final)),
+            "final_success_max": float(np.max(final)),
+            "best_success_mean": float(np.mean(best)),
+            "best_success_min": float(np.min(best)),
+            "best_success_max": float(np.max(best)),
+            f"first_epoch_{int(target * 100)}_mean": float(np.mean(reached)) if reached else None,
+            f"seeds_reaching_{int(target * 100)}": len(reached),
+        })  # fmt: skip
+    return summary
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
