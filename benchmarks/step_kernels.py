@@ -29,9 +29,10 @@ COMPUTATION = re.compile(r"^(ENTRY\s+)?%?([\w.\-]+) .*\{\s*$")
 WHILE_BODY = re.compile(r"body=%?([\w.\-]+)")
 WHILE_CONDITION = re.compile(r"condition=%?([\w.\-]+)")
 COMMENT = re.compile(r"/\*.*?\*/")
-WHILE_INSTRUCTION = re.compile(r"\s(?:ROOT\s+)?%?[\w.\-]+ = [^=]*?\swhile\(")
+WHILE_OPCODE = re.compile(r"\swhile\(")
 CALLED = re.compile(r"to_apply=%?([\w.\-]+)")
 TRIP_COUNT = re.compile(r'"known_trip_count":\{"n":"(\d+)"')
+OP_NAME = re.compile(r'op_name="([^"]*)"')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +64,7 @@ def count_kernels(hlo_text: str) -> dict:
                 "body": WHILE_BODY.search(line).group(1),
                 "condition": WHILE_CONDITION.search(line).group(1),
                 "known_trip_count": int(trips.group(1)) if trips else None,
+                "source": source.group(1) if (source := OP_NAME.search(line)) else None,
             })  # fmt: skip
         elif op.group(1) == "call":  # XLA:CPU wraps loops in calls; they run inline
             computations[current]["calls"].append(CALLED.search(line).group(1))
@@ -84,6 +86,7 @@ def loop_tree(counts: dict, name: str) -> dict:
         condition = loop_tree(counts, loop["condition"])
         tree["loops"].append({
             "known_trip_count": loop["known_trip_count"],
+            "source": loop["source"],
             "kernels": body["kernels"] + condition["kernels"],
             "loops": body["loops"] + condition["loops"],
         })  # fmt: skip
@@ -112,9 +115,9 @@ def main(args: Args) -> None:
     counts = count_kernels(hlo)
     tree = loop_tree(counts, counts["entry"])
     summary = summarize(tree)
-    # A loop reached through a construct the counter does not follow would be missed
-    # silently; the text's own count of while instructions shows it.
-    summary["while_instructions_in_hlo"] = len(WHILE_INSTRUCTION.findall(COMMENT.sub("", hlo)))
+    # A loop on a line the instruction pattern misreads, or reached through a construct
+    # the counter does not follow, would be missed silently; a plain count shows it.
+    summary["while_instructions_in_hlo"] = len(WHILE_OPCODE.findall(hlo))
     found, reached = summary["while_instructions_in_hlo"], summary["loops"]
     if found != reached:
         print(f"warning: {found} while loops in the HLO, {reached} reached from the entry: "

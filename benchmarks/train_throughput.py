@@ -56,9 +56,8 @@ def compile_all(programs: list[SweepProgram], threads: int) -> tuple[list[float]
     return seconds, time.perf_counter() - start
 
 
-def measure(base: TrainConfig, program: SweepProgram, epochs: int) -> dict:
+def measure(base: TrainConfig, program: SweepProgram, plan: dict, epochs: int) -> dict:
     runs = len(program.runs)
-    plan = program.check_memory(None)
     state = program.init()
     state, _ = program.epoch(state)  # warm-up
     start = time.perf_counter()
@@ -80,8 +79,7 @@ def measure(base: TrainConfig, program: SweepProgram, epochs: int) -> dict:
 
 def main(args: Args) -> None:
     programs = [SweepProgram(expand(SweepConfig(base=args.base, seeds=r))) for r in args.runs]
-    for program in programs:  # before any compile: a sweep that cannot fit stops here
-        program.check_memory(None)
+    plans = [program.check_memory(None) for program in programs]  # stops before any compile
     compile_seconds, compile_wall = compile_all(programs, args.compile_threads)
     print(f"compiled {len(programs)} programs in {compile_wall:.1f} s "
           f"({args.compile_threads} at a time)", flush=True)  # fmt: skip
@@ -90,8 +88,8 @@ def main(args: Args) -> None:
                "compile_s", "state_mib_per_device", "peak_mib"]  # fmt: skip
     meta = {**provenance(), "base": {k: str(v) for k, v in dataclasses.asdict(args.base).items()},
             "compile_threads": args.compile_threads, "compile_wall_s": compile_wall}  # fmt: skip
-    for program, compile_s in zip(programs, compile_seconds, strict=True):
-        rows.append({**measure(args.base, program, args.epochs), "compile_s": compile_s})
+    for program, plan, compile_s in zip(programs, plans, compile_seconds, strict=True):
+        rows.append({**measure(args.base, program, plan, args.epochs), "compile_s": compile_s})
         print(rows[-1], flush=True)
         write_results(args.out, rows, columns, meta)  # after each R: a stopped run keeps its rows
 

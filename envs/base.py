@@ -56,12 +56,7 @@ class GoalEnv(Env, abc.ABC):
         `dense` (a traced bool, one per vmapped run) overrides the env's reward type,
         so that sparse and dense runs can share one compiled program.
         """
-        if dense is None:
-            dense = self.reward_type == "dense"
-        if isinstance(dense, bool):
-            if dense:
-                return -self.goal_distance(achieved, desired)
-            return self.success(achieved, desired, threshold) - 1.0
+        dense = self.reward_type == "dense" if dense is None else dense
         sparse = self.success(achieved, desired, threshold) - 1.0
         return jnp.where(dense, -self.goal_distance(achieved, desired), sparse)
 

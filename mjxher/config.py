@@ -19,10 +19,10 @@ import jax.numpy as jnp
 
 from envs import ENV_NAMES, env_class, make_env
 from envs.base import REWARD_TYPES
+from envs.panda import CONTROLS
 from mjxher import her
 
 RELABEL_MODES = ("sample", "insert")
-CONTROLS = ("ee", "joints")
 
 
 class ConfigError(ValueError):

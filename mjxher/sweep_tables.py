@@ -13,14 +13,10 @@ from mjxher.run import summarize
 
 def read_rows(path: Path) -> list[dict]:
     """Every row of a results.csv, typed as it was written (a stopped sweep's, say)."""
-    with open(path, newline="") as f:
-        return [_typed(row) for row in csv.DictReader(f)]
-
-
-def _typed(row: dict) -> dict:
-    """A results.csv row with the types it was written with."""
     kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int}
-    return {name: kinds.get(name, float)(value) for name, value in row.items()}
+    with open(path, newline="") as f:
+        return [{name: kinds.get(name, float)(value) for name, value in row.items()}
+                for row in csv.DictReader(f)]  # fmt: skip
 
 
 def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:

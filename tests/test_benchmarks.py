@@ -3,7 +3,7 @@
 import jax
 import jax.numpy as jnp
 
-from benchmarks.step_kernels import count_kernels, loop_tree, summarize
+from benchmarks.step_kernels import WHILE_OPCODE, count_kernels, loop_tree, summarize
 
 
 def test_kernel_count_finds_loops_and_their_trip_counts():
@@ -12,11 +12,13 @@ def test_kernel_count_finds_loops_and_their_trip_counts():
         carry = jax.lax.fori_loop(0, 7, lambda i, c: [jnp.sin(y) * y + i for y in c], [x] * 7)
         return jax.lax.while_loop(lambda y: y.sum() < 1e3, lambda y: jnp.exp(y) + 1, sum(carry))
 
-    compiled = jax.jit(program).lower(jnp.ones(8)).compile()
-    counts = count_kernels(compiled.as_text())
+    hlo = jax.jit(program).lower(jnp.ones(8)).compile().as_text()
+    counts = count_kernels(hlo)
     tree = loop_tree(counts, counts["entry"])
     summary = summarize(tree)
     assert summary["loops"] == 2 and summary["loops_of_unknown_trips"] == 1
+    assert len(WHILE_OPCODE.findall(hlo)) == 2  # the cross-check agrees
+    assert all("while" in loop["source"] for loop in tree["loops"])
     assert sorted(str(loop["known_trip_count"]) for loop in tree["loops"]) == ["7", "None"]
     assert all(loop["kernels"] >= 1 for loop in tree["loops"])
     # the fori loop's body counts 7 times, the while loop's once
