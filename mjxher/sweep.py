@@ -108,10 +108,13 @@ class SweepProgram:
         return state, metrics
 
 
-def _train_program(program, key, indices, checkpointer, previous, rows, out, print_fn) -> dict:
+def _train_program(
+    program, key, indices, checkpointer, previous, rows, out, print_fn, timing: dict
+) -> None:
     """Train one program to the last epoch from its latest checkpoint; append its rows.
 
-    `previous` holds the rows of a stopped earlier run (empty when there is none)."""
+    `previous` holds the rows of a stopped earlier run (empty when there is none).
+    `timing` is filled in as epochs finish, so that a stopped sweep still reports it."""
     base = program.trainer.config
     settings = [run_settings(run) for run in program.runs]  # once, not every epoch
     state = program.init()
@@ -121,18 +124,21 @@ def _train_program(program, key, indices, checkpointer, previous, rows, out, pri
         own = set(indices)
         rows.extend(r for r in previous if r["run"] in own and r["epoch"] <= done)
         print_fn(f"program {key}: resumed at epoch {done}")
-    compile_s = train_s = 0.0
+    timing.update(program=list(key), runs=len(indices), compile_s=0.0, train_s=0.0,
+                  epochs_trained=0, seconds_per_epoch=None)  # fmt: skip
     if done < base.epochs:
         start = time.perf_counter()
         program.compile(state)
-        compile_s = time.perf_counter() - start
+        timing["compile_s"] = time.perf_counter() - start
         print_fn(f"program {key}: {len(indices)} runs (+{program.padded} padding), "
-                 f"compiled in {compile_s:.1f} s")  # fmt: skip
+                 f"compiled in {timing['compile_s']:.1f} s")  # fmt: skip
     for epoch in range(done + 1, base.epochs + 1):
         start = time.perf_counter()
         state, metrics = program.epoch(state)
         seconds = time.perf_counter() - start
-        train_s += seconds
+        timing["train_s"] += seconds
+        timing["epochs_trained"] += 1
+        timing["seconds_per_epoch"] = timing["train_s"] / timing["epochs_trained"]
         for position, index in enumerate(indices):
             rows.append({
                 "run": index, **settings[position], "epoch": epoch,
@@ -147,12 +153,6 @@ def _train_program(program, key, indices, checkpointer, previous, rows, out, pri
         if jax.process_index() == 0:
             write_csv(out / "results.csv", rows)
         checkpointer.save(epoch, state)
-    epochs_trained = base.epochs - done
-    return {
-        "program": list(key), "runs": len(indices), "compile_s": compile_s, "train_s": train_s,
-        "epochs_trained": epochs_trained,
-        "seconds_per_epoch": train_s / epochs_trained if epochs_trained else None,
-    }  # fmt: skip
 
 
 def _previous_rows(out: Path, settings: list[dict]) -> list[dict]:
@@ -205,10 +205,10 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
         for number, (key, program, indices) in enumerate(programs):
             checkpointer = Checkpointer(out / "checkpoints" / f"program-{number}",
                                         enabled=base.checkpoint)  # fmt: skip
+            timings.append({})
             try:
-                timings.append(_train_program(
-                    program, key, indices, checkpointer, previous, rows, out, print_fn,
-                ))  # fmt: skip
+                _train_program(program, key, indices, checkpointer, previous, rows, out,
+                               print_fn, timings[-1])  # fmt: skip
             finally:
                 checkpointer.close()
     except KeyboardInterrupt:
@@ -217,5 +217,6 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
     summary = summarize_setups(rows)
     if is_main:
         write_csv(out / "summary.csv", summary)
+        timings = [t for t in timings if t]  # a program stopped before it began has none
         (out / "timings.json").write_text(json.dumps(timings, indent=2) + "\n")
     return {"dir": str(out), "rows": rows, "summary": summary, "timings": timings}

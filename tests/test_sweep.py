@@ -87,10 +87,11 @@ def stopped_and_resumed(tmp_path_factory):
     first_messages, messages = [], []
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(SweepProgram, "epoch", epoch_then_interrupt)
-        first = run_sweep(sweep, first_messages.append)["rows"]
+        first = run_sweep(sweep, first_messages.append)
     result = run_sweep(sweep, messages.append)
-    return SimpleNamespace(sweep=sweep, first=first, first_messages=first_messages, seen=seen,
-                           result=result, messages=messages)  # fmt: skip
+    return SimpleNamespace(sweep=sweep, first=first["rows"], first_timings=first["timings"],
+                           first_messages=first_messages, seen=seen, result=result,
+                           messages=messages)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +133,10 @@ def test_a_stopped_sweep_resumes_where_it_stopped(stopped_and_resumed):
     assert {row["epoch"] for row in run.first} == {1}
     assert "rerun the same command" in run.first_messages[-1]
     assert any("resumed at epoch 1" in m for m in run.messages)
+    # The stopped call still reports the time of the epoch it finished.
+    assert [t["epochs_trained"] for t in run.first_timings] == [1]
+    assert run.first_timings[0]["compile_s"] > 0 and run.first_timings[0]["train_s"] > 0
+    assert [t["epochs_trained"] for t in run.result["timings"]] == [1]
     rows = run.result["rows"]
     assert [row for row in rows if row["epoch"] == 1] == run.first  # read back from results.csv
     second = [row for row in rows if row["epoch"] == 2]
