@@ -17,7 +17,9 @@ import re
 from pathlib import Path
 
 import jax
+import mujoco
 import tyro
+from mujoco import mjx
 
 from envs import make_env
 from mjxher.provenance import provenance
@@ -43,6 +45,9 @@ class Args:
     """Envs stepped in lockstep."""
     out: Path = Path("results/step_kernels")
     """Output path stem (.json and the optimized HLO as .hlo.txt are written)."""
+    without_constraints: bool = False
+    """Count the step with MuJoCo's constraint stage disabled (wrong physics where a limit
+    is hit): what the step would cost if the solver were free."""
 
 
 def count_kernels(hlo_text: str) -> dict:
@@ -108,6 +113,9 @@ def summarize(tree: dict) -> dict:
 
 def main(args: Args) -> None:
     env = make_env(args.env)
+    if args.without_constraints:
+        env.mj_model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+        env.model = mjx.put_model(env.mj_model)
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), args.batch))
     actions = jax.numpy.zeros((args.batch, env.action_size))
     compiled = jax.jit(jax.vmap(env.step)).lower(states, actions).compile()
@@ -122,7 +130,8 @@ def main(args: Args) -> None:
     if found != reached:
         print(f"warning: {found} while loops in the HLO, {reached} reached from the entry: "
               "the kernel count is incomplete")  # fmt: skip
-    meta = {**provenance(), "env": args.env, "batch": args.batch}
+    meta = {**provenance(), "env": args.env, "batch": args.batch,
+            "without_constraints": args.without_constraints}  # fmt: skip
     result = {"meta": meta, "summary": summary, "step": tree}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
