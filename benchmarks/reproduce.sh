@@ -28,9 +28,9 @@ case $step in
   kablation)  # issue 4: 5 strategies x 4 k x 5 seeds, the report's protocol, one program
     run kablation 550 python train.py sweep --grid strategy=final,kfinal,future,episode,random \
       k=1,2,4,8 --seeds 5 --no-checkpoint --out-dir "$out" --name kablation ;;
-  panda)  # issue 3: HER sparse, SAC sparse, SAC dense (and HER dense), 40 epochs, one program
+  panda)  # issue 3: HER sparse, SAC sparse, SAC dense (and HER dense) x 5 seeds, 40 epochs
     run panda 550 python train.py sweep --env panda-reach --grid strategy=future,none \
-      reward=sparse,dense --no-checkpoint --out-dir "$out" --name panda ;;
+      reward=sparse,dense --seeds 5 --no-checkpoint --out-dir "$out" --name panda ;;
   scaling)  # issue 4: updates/s, env steps/s and s/epoch against the number of runs
     run scaling 550 python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 \
       --compile-threads 5 \
