@@ -94,8 +94,8 @@ def sweep_main(sweep: SweepConfig) -> int:
     for row in result["summary"]:
         print(
             "  " + " ".join(f"{axis}={row[axis]}" for axis in axes) + f" ({row['seeds']} seeds)"
-            f"  final {row['final_success_mean']:6.1%} [{row['final_success_min']:.0%}, "
-            f"{row['final_success_max']:.0%}]  best {row['best_success_mean']:6.1%}"
+            f"  final {row['final_success_mean']:6.1%} [{row['final_success_min']:.1%}, "
+            f"{row['final_success_max']:.1%}]  best {row['best_success_mean']:6.1%}"
         )
     return 0
 
