@@ -13,11 +13,11 @@ import dataclasses
 import json
 
 import jax
-import jax.numpy as jnp
 import tyro
 
 from envs import make_env
 from mjxher.provenance import provenance
+from mjxher.rollout import episode_metrics, rollout
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,31 +30,30 @@ class Args:
     """PRNG seed of the resets and the actions."""
 
 
-def distances(env, episodes: int, key: jax.Array) -> jax.Array:
-    """Goal distance after each step of `episodes` random-action episodes: (steps, episodes)."""
-    reset_key, action_key = jax.random.split(key)
-    state = jax.vmap(env.reset)(jax.random.split(reset_key, episodes))
+def random_actions(env):
+    """The uniform policy on [-1, 1]^action_size, as `rollout` takes a policy."""
+    return lambda obs, key: jax.random.uniform(
+        key, (obs.shape[0], env.action_size), minval=-1, maxval=1
+    )
 
-    def step(state, key):
-        action = jax.random.uniform(key, (episodes, env.action_size), minval=-1, maxval=1)
-        state = jax.vmap(env.step)(state, action)
-        gap = env.achieved_goal(state.obs) - env.desired_goal(state.obs)
-        return state, jnp.linalg.norm(gap, axis=-1)
 
-    _, gaps = jax.lax.scan(step, state, jax.random.split(action_key, env.episode_length))
-    return gaps
+def success_rates(env, episodes: int, key: jax.Array) -> dict:
+    """Share of random-action episodes ending within the threshold, and passing within it."""
+    obs, _ = rollout(env, random_actions(env), key, episodes, env.episode_length)
+    within = env.success(env.achieved_goal(obs[:, 1:]), env.desired_goal(obs[:, 1:]))
+    return {
+        "final_step_success": episode_metrics(env, obs, env.threshold)["success_rate"],
+        "episodes_within_threshold_at_some_step": within.max(axis=1).mean(),
+    }
 
 
 def main(args: Args) -> None:
     env = make_env(args.env)
-    gaps = jax.jit(distances, static_argnums=(0, 1))(env, args.episodes,
-                                                     jax.random.PRNGKey(args.seed))  # fmt: skip
-    within = gaps < env.threshold
+    measure = jax.jit(success_rates, static_argnums=(0, 1))
+    rates = measure(env, args.episodes, jax.random.PRNGKey(args.seed))
     result = {
         **provenance(), "env": args.env, "episodes": args.episodes, "seed": args.seed,
-        "threshold": env.threshold,
-        "final_step_success": float(within[-1].mean()),
-        "episodes_within_threshold_at_some_step": float(within.any(axis=0).mean()),
+        "threshold": env.threshold, **{name: float(rate) for name, rate in rates.items()},
     }  # fmt: skip
     print(json.dumps(result, indent=1))
 

@@ -109,12 +109,12 @@ class SweepProgram:
 
 
 def _train_program(
-    program, key, indices, checkpointer, previous, rows, out, print_fn, timing: dict
+    program, key, indices, checkpointer, previous, rows, out, print_fn, timings: list
 ) -> None:
     """Train one program to the last epoch from its latest checkpoint; append its rows.
 
     `previous` holds the rows of a stopped earlier run (empty when there is none).
-    `timing` is filled in as epochs finish, so that a stopped sweep still reports it."""
+    Its record in `timings` is filled in as epochs finish, so a stopped sweep keeps it."""
     base = program.trainer.config
     settings = [run_settings(run) for run in program.runs]  # once, not every epoch
     state = program.init()
@@ -124,8 +124,9 @@ def _train_program(
         own = set(indices)
         rows.extend(r for r in previous if r["run"] in own and r["epoch"] <= done)
         print_fn(f"program {key}: resumed at epoch {done}")
-    timing.update(program=list(key), runs=len(indices), compile_s=0.0, train_s=0.0,
-                  epochs_trained=0, seconds_per_epoch=None)  # fmt: skip
+    timing = {"program": list(key), "runs": len(indices), "compile_s": 0.0, "train_s": 0.0,
+              "epochs_trained": 0, "seconds_per_epoch": None}  # fmt: skip
+    timings.append(timing)
     if done < base.epochs:
         start = time.perf_counter()
         program.compile(state)
@@ -205,10 +206,9 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
         for number, (key, program, indices) in enumerate(programs):
             checkpointer = Checkpointer(out / "checkpoints" / f"program-{number}",
                                         enabled=base.checkpoint)  # fmt: skip
-            timings.append({})
             try:
                 _train_program(program, key, indices, checkpointer, previous, rows, out,
-                               print_fn, timings[-1])  # fmt: skip
+                               print_fn, timings)  # fmt: skip
             finally:
                 checkpointer.close()
     except KeyboardInterrupt:
@@ -217,6 +217,5 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
     summary = summarize_setups(rows)
     if is_main:
         write_csv(out / "summary.csv", summary)
-        timings = [t for t in timings if t]  # a program stopped before it began has none
         (out / "timings.json").write_text(json.dumps(timings, indent=2) + "\n")
     return {"dir": str(out), "rows": rows, "summary": summary, "timings": timings}
