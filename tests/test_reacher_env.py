@@ -14,7 +14,7 @@ import pytest
 from envs.reacher import MODEL_PATH
 
 ROOT = Path(__file__).resolve().parents[1]
-REFERENCE = ROOT.parent / "shared" / "reference" / "reacher_v5_traj.npz"
+REFERENCE = ROOT / "tests" / "reference" / "reacher_v5_traj.npz"
 PARITY_SCRIPT = """
 import json, sys
 import jax, jax.numpy as jnp, numpy as np
@@ -47,7 +47,6 @@ def parity_errors(x64: bool) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
 def test_observations_match_gymnasium_reacher_v5():
     """All 64 reference episodes, every step, in float64 (the model's own precision)."""
     errors = parity_errors(x64=True)
@@ -55,7 +54,6 @@ def test_observations_match_gymnasium_reacher_v5():
     assert errors["obs"] < 1e-4 and errors["fingertip"] < 1e-4
 
 
-@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
 def test_observations_float32_stay_close():
     """Training runs in float32: velocities (up to 31 rad/s) drift most, by ~1e-4."""
     errors = parity_errors(x64=False)
@@ -93,7 +91,6 @@ def mujoco_c_errors(frame_skip: int, iterations: int, ls_iterations: int):
     return np.array(obs_errors), np.array(reward_errors)
 
 
-@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
 @pytest.mark.parametrize(
     "solver, iterations, tolerance",
     [("ours", (2, 1), 1e-6), ("mujoco-default", (100, 50), 1e-12)],
@@ -113,7 +110,6 @@ def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(
     assert obs_error < tolerance and reward_error < tolerance
 
 
-@pytest.mark.skipif(not REFERENCE.exists(), reason="needs ../shared/reference")
 @pytest.mark.parametrize("ls_iterations", [1, 50])
 def test_one_newton_iteration_is_not_enough(reacher, ls_iterations):
     """Why the MJCF keeps 2 solver iterations: with 1 (where MJX would drop its solver
