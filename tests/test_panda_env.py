@@ -15,7 +15,7 @@ from mujoco import mjx
 from envs.panda import NEUTRAL, XLA_CPU_OPTIONS, PandaReach
 
 ROOT = Path(__file__).resolve().parents[1]
-REFERENCE = ROOT / "tests" / "reference" / "panda_fk.npz"
+REFERENCE = Path(__file__).parent / "reference" / "panda_fk.npz"
 NEUTRAL_EE = (0.0384, 0.0, 0.1974)  # TASKS.md, rounded to 0.1 mm
 
 

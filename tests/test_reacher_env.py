@@ -14,7 +14,7 @@ import pytest
 from envs.reacher import MODEL_PATH
 
 ROOT = Path(__file__).resolve().parents[1]
-REFERENCE = ROOT / "tests" / "reference" / "reacher_v5_traj.npz"
+REFERENCE = Path(__file__).parent / "reference" / "reacher_v5_traj.npz"
 PARITY_SCRIPT = """
 import json, sys
 import jax, jax.numpy as jnp, numpy as np
