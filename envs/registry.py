@@ -11,6 +11,12 @@ def _reacher() -> type[GoalEnv]:
     return Reacher
 
 
+def _reacher_analytic() -> type[GoalEnv]:
+    from envs.reacher_analytic import ReacherAnalytic
+
+    return ReacherAnalytic
+
+
 def _panda_reach() -> type[GoalEnv]:
     from envs.panda import PandaReach
 
@@ -18,7 +24,11 @@ def _panda_reach() -> type[GoalEnv]:
 
 
 # Imported on first use: a Panda run need not load the Reacher, nor --help either.
-_FACTORIES = {"reacher": _reacher, "panda-reach": _panda_reach}
+_FACTORIES = {
+    "reacher": _reacher,
+    "reacher-analytic": _reacher_analytic,
+    "panda-reach": _panda_reach,
+}
 
 ENV_NAMES = tuple(_FACTORIES)
 

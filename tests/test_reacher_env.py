@@ -1,4 +1,5 @@
-"""The MJX Reacher against Gymnasium's Reacher-v5 trajectories, and its goal interface."""
+"""The Reacher (MJX, and in closed form) against Gymnasium's Reacher-v5 trajectories,
+and its goal interface."""
 
 import json
 import os
@@ -18,9 +19,9 @@ REFERENCE = Path(__file__).parent / "reference" / "reacher_v5_traj.npz"
 PARITY_SCRIPT = """
 import json, sys
 import jax, jax.numpy as jnp, numpy as np
-from envs.reacher import Reacher
+from envs import make_env
 ref = np.load(sys.argv[1])
-env = Reacher()
+env = make_env(sys.argv[2])
 dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
 def episode(qpos, qvel, actions):
     state = env.reset_to(qpos, qvel)
@@ -38,25 +39,27 @@ print(json.dumps({
 """
 
 
-def parity_errors(x64: bool) -> dict:
+def parity_errors(env_name: str, x64: bool) -> dict:
     env = {**os.environ, "JAX_ENABLE_X64": "1" if x64 else "0", "PYTHONPATH": str(ROOT)}
     out = subprocess.run(
-        [sys.executable, "-c", PARITY_SCRIPT, str(REFERENCE)],
+        [sys.executable, "-c", PARITY_SCRIPT, str(REFERENCE), env_name],
         env=env, capture_output=True, text=True, check=True, cwd=ROOT,
     )  # fmt: skip
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_observations_match_gymnasium_reacher_v5():
+@pytest.mark.parametrize("env_name", ["reacher", "reacher-analytic"])
+def test_observations_match_gymnasium_reacher_v5(env_name):
     """All 64 reference episodes, every step, in float64 (the model's own precision)."""
-    errors = parity_errors(x64=True)
+    errors = parity_errors(env_name, x64=True)
     print("float64 max errors", errors)
     assert errors["obs"] < 1e-4 and errors["fingertip"] < 1e-4
 
 
-def test_observations_float32_stay_close():
+@pytest.mark.parametrize("env_name", ["reacher", "reacher-analytic"])
+def test_observations_float32_stay_close(env_name):
     """Training runs in float32: velocities (up to 31 rad/s) drift most, by ~1e-4."""
-    errors = parity_errors(x64=False)
+    errors = parity_errors(env_name, x64=False)
     print("float32 max errors", errors)
     assert errors["obs"] < 2e-3 and errors["fingertip"] < 1e-4
 
