@@ -183,8 +183,8 @@ class ReacherAnalytic(Reacher):
             v_stage = v + h * offset * accelerations[-1]
             velocities.append(v_stage)
             accelerations.append(self.acceleration(q_stage, v_stage, torque))
-        q_new = q + h * sum(w * vel for w, vel in zip(_RK4_WEIGHT, velocities))
-        v_new = v + h * sum(w * acc for w, acc in zip(_RK4_WEIGHT, accelerations))
+        q_new = q + h * sum(w * vel for w, vel in zip(_RK4_WEIGHT, velocities, strict=True))
+        v_new = v + h * sum(w * acc for w, acc in zip(_RK4_WEIGHT, accelerations, strict=True))
         return q_new, v_new, q_stage
 
     def acceleration(self, q: jax.Array, v: jax.Array, torque: jax.Array) -> jax.Array:
