@@ -34,7 +34,8 @@ class TrainConfig:
     """SAC+HER on a sparse MJX reaching task; defaults are the report's (Table I, section V)."""
 
     env: str = "reacher"
-    """Task: reacher (Gymnasium Reacher-v5 as MJX) or panda-reach."""
+    """Task: reacher (Gymnasium Reacher-v5 as MJX), reacher-analytic (the same model and
+    physics in closed form, far fewer kernels per step) or panda-reach."""
     reward: Literal["sparse", "dense"] = "sparse"
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
     threshold: float | None = None
