@@ -17,9 +17,13 @@ from mjxher.run import train
 from mjxher.sweep import SweepProgram, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
+# The sweep's machinery does not depend on the env, and the closed-form Reacher
+# compiles in seconds where an MJX program takes a minute or more on 2 cores: these
+# tests use it. Training through MJX is tested in test_training.py and for Panda.
 TINY = TrainConfig(
-    epochs=1, cycles=2, episodes=4, steps=10, updates=4, batch_size=32, eval_episodes=8,
-    buffer_capacity=2_000, hidden_sizes=(32, 32), checkpoint=False,
+    env="reacher-analytic", epochs=1, cycles=2, episodes=4, steps=10, updates=4,
+    batch_size=32, eval_episodes=8, buffer_capacity=2_000, hidden_sizes=(32, 32),
+    checkpoint=False,
 )  # fmt: skip
 COMPARED = ["eval_success_rate", "eval_return", "eval_final_distance", "critic_loss",
             "actor_loss", "q_mean", "entropy", "train_success_rate"]  # fmt: skip
