@@ -42,7 +42,7 @@ case $step in
       --compile-threads 5 \
       --out "$out/scaling" ;;
   analytic)  # issue 5: the closed-form Reacher beside MJX's, and one report run on it
-    run envstep-analytic 120 python benchmarks/env_step.py --env reacher-analytic \
+    run envstep-analytic 90 python benchmarks/env_step.py --env reacher-analytic \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-analytic"
     run envstep-mjx 150 python benchmarks/env_step.py --env reacher \
       --batch-sizes 16 1024 65536 --out "$out/envstep-mjx"
