@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: kablation, panda, scaling, analytic, envstep, flags, kernels, brax-sac, breakdown,
-# all.
+# Steps: kablation, panda, scaling, analytic, envstep, flags, train-flags, kernels,
+# brax-sac, breakdown, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -37,10 +37,12 @@ case $step in
   panda)  # issue 3: HER sparse, SAC sparse, SAC dense (and HER dense) x 5 seeds, 40 epochs
     run panda 550 python train.py sweep --env panda-reach --grid strategy=future,none \
       reward=sparse,dense --seeds 5 --no-checkpoint --out-dir "$out" --name panda ;;
-  scaling)  # issue 4: updates/s, env steps/s and s/epoch against the number of runs
-    run scaling 550 python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 \
-      --compile-threads 5 \
-      --out "$out/scaling" ;;
+  scaling)  # issue 4: updates/s, env steps/s and s/epoch against the number of runs, on
+    # the closed-form Reacher (the trainer's own throughput), then on MJX's
+    run scaling-analytic 200 python benchmarks/train_throughput.py --base.env reacher-analytic \
+      --runs 1 8 32 128 512 --epochs 1 --compile-threads 5 --out "$out/scaling-analytic"
+    run scaling 330 python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 \
+      --compile-threads 5 --out "$out/scaling" ;;
   analytic)  # issue 5: the closed-form Reacher beside MJX's, and one report run on it
     run envstep-analytic 90 python benchmarks/env_step.py --env reacher-analytic \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-analytic"
@@ -61,6 +63,14 @@ case $step in
       XLA_FLAGS="$flags" run "flags-$name" 150 python benchmarks/env_step.py --env reacher \
         --batch-sizes 16 1024 --out "$out/flags-$name"
     done ;;
+  train-flags)  # issue 5: XLA command buffers around the scans of one closed-form report run
+    graphs="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
+    for variant in default "command-buffers:$graphs --xla_gpu_graph_min_graph_size=1"; do
+      name=${variant%%:*}
+      flags=""; [[ $variant == *:* ]] && flags=${variant#*:}
+      XLA_FLAGS="$flags" run "train-flags-$name" 150 python benchmarks/train_throughput.py \
+        --base.env reacher-analytic --runs 1 --epochs 3 --out "$out/train-flags-$name"
+    done ;;
   kernels)  # issue 5: kernels and loops per 16-env step
     run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
     run kernels-panda 120 python benchmarks/step_kernels.py --env panda-reach --out "$out/kernels-panda" ;;
@@ -69,7 +79,8 @@ case $step in
   breakdown)  # issue 5: where a report epoch goes
     run breakdown 400 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
   all)
-    for each in kablation panda scaling analytic envstep flags kernels brax-sac breakdown; do
+    for each in kablation panda scaling analytic envstep flags train-flags kernels brax-sac \
+      breakdown; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;
