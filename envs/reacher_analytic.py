@@ -11,6 +11,8 @@ accelerations against MuJoCo's C library and the trajectories against Gymnasium.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -35,7 +37,7 @@ class ArmState:
     tip: jax.Array
 
 
-@struct.dataclass
+@dataclasses.dataclass(frozen=True)
 class ArmParameters:
     """What the two-link arm's equations need, read from the compiled MJCF.
 
@@ -119,6 +121,7 @@ def _check_planar_arm(model: mujoco.MjModel, bodies, joints) -> None:
         and np.allclose(model.jnt_pos[j], 0)
         for j in joints
     )
+    # body1 carries the fingertip body alone, and the fingertip carries nothing
     children_ok = (
         int((model.body_parentid == body1).sum()) == 1 and not (model.body_parentid == tip).any()
     )
@@ -127,6 +130,10 @@ def _check_planar_arm(model: mujoco.MjModel, bodies, joints) -> None:
         raise ValueError("the closed-form Reacher needs Gymnasium's planar two-link arm")
     if model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4 or model.nu != 2:
         raise ValueError("the closed-form Reacher needs RK4 and two motors")
+    dmin, dmax, width = model.jnt_solimp[joints[1], :3]
+    if not (0 < dmin <= dmax < 1 and width > 0 and model.jnt_solref[joints[1], 0] > 0):
+        # MuJoCo clamps or special-cases such settings; the closed form does not
+        raise ValueError("the closed-form Reacher needs a standard solref/solimp on joint1")
 
 
 class ReacherAnalytic(Reacher):
@@ -149,10 +156,8 @@ class ReacherAnalytic(Reacher):
     def reset_to(self, qpos: jax.Array, qvel: jax.Array) -> State:
         arm = ArmState(qpos=qpos, qvel=qvel, tip=self._tip(qpos))
         obs = self._observation(arm)
-        zero = jnp.zeros((), qpos.dtype)
-        return State(
-            arm, obs, self.reward(self.achieved_goal(obs), self.desired_goal(obs)), zero, {}
-        )
+        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        return State(arm, obs, reward, jnp.zeros((), qpos.dtype), {})
 
     def step(self, state: State, action: jax.Array) -> State:
         arm = state.pipeline_state

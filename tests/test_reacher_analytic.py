@@ -95,3 +95,7 @@ def test_refuses_a_model_that_the_closed_form_does_not_describe():
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     with pytest.raises(ValueError, match="RK4"):
         ArmParameters.from_model(model)
+    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    model.jnt_solimp[model.joint("joint1").id, :2] = (0.95, 0.9)  # dmin above dmax
+    with pytest.raises(ValueError, match="solref/solimp"):
+        ArmParameters.from_model(model)
