@@ -12,6 +12,9 @@
 # epoch). For flags, analytic and `all`, tar OUT_DIR.
 set -uo pipefail
 cd "$(dirname "$0")/.."
+# XLA command buffers (CUDA graphs) that also capture while loops and conditionals
+COMMAND_BUFFERS="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN"
+COMMAND_BUFFERS="$COMMAND_BUFFERS,CONDITIONAL,WHILE --xla_gpu_graph_min_graph_size=1"
 step=${1:?usage: reproduce.sh STEP OUT_DIR}
 out=${2:?usage: reproduce.sh STEP OUT_DIR}
 mkdir -p "$out"
@@ -55,17 +58,15 @@ case $step in
     run envstep-reacher 450 python benchmarks/env_step.py --env reacher --brax-peer \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-reacher" ;;
   flags)  # issue 5: XLA flags against the 16- and 1,024-env Reacher step, one process each
-    graphs="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
-    graphs="$graphs --xla_gpu_graph_min_graph_size=1"
-    for variant in default "command-buffers:$graphs" "no-autotune:--xla_gpu_autotune_level=0"; do
+    for variant in default "command-buffers:$COMMAND_BUFFERS" \
+      "no-autotune:--xla_gpu_autotune_level=0"; do
       name=${variant%%:*}
       flags=""; [[ $variant == *:* ]] && flags=${variant#*:}
       XLA_FLAGS="$flags" run "flags-$name" 150 python benchmarks/env_step.py --env reacher \
         --batch-sizes 16 1024 --out "$out/flags-$name"
     done ;;
   train-flags)  # issue 5: XLA command buffers around the scans of one closed-form report run
-    graphs="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
-    for variant in default "command-buffers:$graphs --xla_gpu_graph_min_graph_size=1"; do
+    for variant in default "command-buffers:$COMMAND_BUFFERS"; do
       name=${variant%%:*}
       flags=""; [[ $variant == *:* ]] && flags=${variant#*:}
       XLA_FLAGS="$flags" run "train-flags-$name" 150 python benchmarks/train_throughput.py \

@@ -79,8 +79,11 @@ class Reacher(GoalEnv):
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
     def _observation(self, data: mjx.Data) -> jax.Array:
-        qpos, qvel = data.qpos, data.qvel
-        fingertip = data.xpos[self._fingertip, :2]
+        return self._observation_of(data.qpos, data.qvel, data.xpos[self._fingertip, :2])
+
+    @staticmethod
+    def _observation_of(qpos: jax.Array, qvel: jax.Array, fingertip: jax.Array) -> jax.Array:
+        """Gymnasium's layout, whatever computed the state and the fingertip."""
         return jnp.concatenate(
             [jnp.cos(qpos[:2]), jnp.sin(qpos[:2]), qpos[2:], qvel[:2], fingertip - qpos[2:]]
         )

@@ -154,7 +154,7 @@ class ReacherAnalytic(Reacher):
         return "closed-form"
 
     def reset_to(self, qpos: jax.Array, qvel: jax.Array) -> State:
-        arm = ArmState(qpos=qpos, qvel=qvel, tip=self._tip(qpos))
+        arm = ArmState(qpos=qpos, qvel=qvel, tip=self._tip(qpos[:2]))
         obs = self._observation(arm)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return State(arm, obs, reward, jnp.zeros((), qpos.dtype), {})
@@ -169,9 +169,8 @@ class ReacherAnalytic(Reacher):
         # q + h v_3, not of the new q: Gymnasium's observation, and MJX's, read the
         # fingertip from there. The target's slide joints feel no force: it stays put.
         arm = ArmState(
-            qpos=arm.qpos.at[:2].set(q), qvel=arm.qvel.at[:2].set(v),
-            tip=self._tip(jnp.concatenate([q_last_stage, arm.qpos[2:]])),
-        )  # fmt: skip
+            qpos=arm.qpos.at[:2].set(q), qvel=arm.qvel.at[:2].set(v), tip=self._tip(q_last_stage)
+        )
         obs = self._observation(arm)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=arm, obs=obs, reward=reward)
@@ -236,19 +235,16 @@ class ReacherAnalytic(Reacher):
         return sign * force
 
     def _observation(self, arm: ArmState) -> jax.Array:
-        qpos, qvel = arm.qpos, arm.qvel
-        return jnp.concatenate(
-            [jnp.cos(qpos[:2]), jnp.sin(qpos[:2]), qpos[2:], qvel[:2], arm.tip - qpos[2:]]
-        )
+        return self._observation_of(arm.qpos, arm.qvel, arm.tip)
 
-    def _tip(self, qpos: jax.Array) -> jax.Array:
-        """The fingertip body's world xy (body0 sits at the origin, 0.01 above)."""
+    def _tip(self, angles: jax.Array) -> jax.Array:
+        """The fingertip body's world xy at arm angles (2,) (body0 sits at the origin)."""
 
         def rotate(angle, xy):
             c, s = jnp.cos(angle), jnp.sin(angle)
             return jnp.stack([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
 
-        return rotate(qpos[0], self.arm.elbow + rotate(qpos[1], self.arm.tip))
+        return rotate(angles[0], self.arm.elbow + rotate(angles[1], self.arm.tip))
 
     def fingertip(self, state: State) -> jax.Array:
         return state.pipeline_state.tip

@@ -86,6 +86,28 @@ def test_follows_the_mjx_reacher_in_float32(reacher):
     assert float(jnp.mean(reward_ours == reward_mjx)) > 0.999
 
 
+def test_the_fingertip_is_read_at_rk4s_last_stage_as_mujoco_leaves_it():
+    """Why ArmState carries the fingertip: Gymnasium reads data.xpos after mj_step,
+    which holds RK4's last stage (q + h v_3); the fingertip at the new q misses the
+    reference by millimetres where the arm moves fast."""
+    env = make_env("reacher-analytic")
+    ref = np.load(ROOT / "tests" / "reference" / "reacher_v5_traj.npz")
+
+    def episode(qpos, qvel, actions):
+        def step(state, action):
+            state = env.step(state, action)
+            return state, (state.pipeline_state.tip, env._tip(state.pipeline_state.qpos[:2]))
+
+        return jax.lax.scan(step, env.reset_to(qpos, qvel), actions)[1]
+
+    args = (jnp.asarray(ref[name], jnp.float32) for name in ("qpos0", "qvel0", "actions"))
+    last_stage, new_q = jax.jit(jax.vmap(episode))(*args)
+    error_last_stage = float(np.abs(np.asarray(last_stage) - ref["fingertip_xy"]).max())
+    error_new_q = float(np.abs(np.asarray(new_q) - ref["fingertip_xy"]).max())
+    print(f"fingertip error: last RK4 stage {error_last_stage:.1e}, new q {error_new_q:.1e}")
+    assert error_last_stage < 1e-4 and error_new_q > 1e-3
+
+
 def test_refuses_a_model_that_the_closed_form_does_not_describe():
     model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
     model.jnt_axis[model.joint("joint1").id] = (0, 1, 0)  # the elbow no longer planar
