@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: kablation, panda, scaling, analytic, envstep, flags, train-flags, kernels,
-# brax-sac, breakdown, all.
+# Steps: kablation, panda, panda-analytic, scaling, analytic, envstep, flags, train-flags,
+# kernels, brax-sac, breakdown, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -40,6 +40,13 @@ case $step in
   panda)  # issue 3: HER sparse, SAC sparse, SAC dense (and HER dense) x 5 seeds, 40 epochs
     run panda 550 python train.py sweep --env panda-reach --grid strategy=future,none \
       reward=sparse,dense --seeds 5 --no-checkpoint --out-dir "$out" --name panda ;;
+  panda-analytic)  # issues 3 and 5: the closed-form Panda's env step, and the experiment
+    # above on it (MuJoCo's dynamics of the same MJCF, checked against MuJoCo C)
+    run envstep-panda-analytic 90 python benchmarks/env_step.py --env panda-reach-analytic \
+      --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-panda-analytic"
+    run panda-analytic 300 python train.py sweep --env panda-reach-analytic \
+      --grid strategy=future,none reward=sparse,dense --seeds 5 --no-checkpoint \
+      --out-dir "$out" --name panda-analytic ;;
   scaling)  # issue 4: updates/s, env steps/s and s/epoch against the number of runs, on
     # the closed-form Reacher (the trainer's own throughput), then on MJX's
     run scaling-analytic 200 python benchmarks/train_throughput.py --base.env reacher-analytic \
@@ -80,8 +87,8 @@ case $step in
   breakdown)  # issue 5: where a report epoch goes
     run breakdown 400 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
   all)
-    for each in kablation panda scaling analytic envstep flags train-flags kernels brax-sac \
-      breakdown; do
+    for each in kablation panda panda-analytic scaling analytic envstep flags train-flags \
+      kernels brax-sac breakdown; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;

@@ -133,18 +133,22 @@ class PandaReach(GoalEnv):
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state
-        action = jnp.clip(action, -1.0, 1.0)
-        if self.control == "ee":
-            target = self._site_pose(data.qpos)[0] + self.ee_step * action
-            ctrl = self._inverse_kinematics(target.at[2].max(0.0), data.qpos)
-        else:
-            ctrl = data.qpos + self.joint_step * action
-        data = data.replace(ctrl=jnp.clip(ctrl, self._low, self._high))
+        data = data.replace(ctrl=self._servo_targets(data.qpos, action))
         # A loop, not 20 unrolled steps: same run time, far shorter compile on CPU.
         data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.model, d), data)
         obs = self._observation(data)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
+
+    def _servo_targets(self, qpos: jax.Array, action: jax.Array) -> jax.Array:
+        """The joint targets (ctrl) that `action` asks for from joint angles `qpos`."""
+        action = jnp.clip(action, -1.0, 1.0)
+        if self.control == "ee":
+            target = self._site_pose(qpos)[0] + self.ee_step * action
+            ctrl = self._inverse_kinematics(target.at[2].max(0.0), qpos)
+        else:
+            ctrl = qpos + self.joint_step * action
+        return jnp.clip(ctrl, self._low, self._high)
 
     def _site_pose(self, qpos: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Grasp-site world position (3) and rotation matrix (3, 3) at joint angles `qpos`."""
@@ -183,10 +187,14 @@ class PandaReach(GoalEnv):
         return jax.lax.fori_loop(0, self.ik_iterations, update, qpos)
 
     def _observation(self, data: mjx.Data) -> jax.Array:
-        # From the new qpos: after mjx.step, data.site_xpos is one substep old. The jvp
-        # along qvel gives the site's linear velocity.
-        pos, vel = jax.jvp(lambda q: self._site_pose(q)[0], (data.qpos,), (data.qvel,))
-        return jnp.concatenate([pos, vel, data.mocap_pos[0]])
+        # From the new qpos: after mjx.step, data.site_xpos is one substep old.
+        return self._observation_of(data.qpos, data.qvel, data.mocap_pos[0])
+
+    def _observation_of(self, qpos: jax.Array, qvel: jax.Array, goal: jax.Array) -> jax.Array:
+        """ee position and velocity, goal: whatever computed the state (MJX or not)."""
+        # The jvp along qvel gives the site's linear velocity.
+        pos, vel = jax.jvp(lambda q: self._site_pose(q)[0], (qpos,), (qvel,))
+        return jnp.concatenate([pos, vel, goal])
 
     def forward_kinematics(self, joint_angles: jax.Array) -> jax.Array:
         """Grasp-site world positions `[..., 3]` for joint angles `[..., 7]`."""

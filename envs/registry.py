@@ -23,11 +23,18 @@ def _panda_reach() -> type[GoalEnv]:
     return PandaReach
 
 
+def _panda_reach_analytic() -> type[GoalEnv]:
+    from envs.panda_analytic import PandaReachAnalytic
+
+    return PandaReachAnalytic
+
+
 # Imported on first use: a Panda run need not load the Reacher, nor --help either.
 _FACTORIES = {
     "reacher": _reacher,
     "reacher-analytic": _reacher_analytic,
     "panda-reach": _panda_reach,
+    "panda-reach-analytic": _panda_reach_analytic,
 }
 
 ENV_NAMES = tuple(_FACTORIES)

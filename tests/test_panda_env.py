@@ -13,10 +13,13 @@ import pytest
 from mujoco import mjx
 
 from envs.panda import NEUTRAL, XLA_CPU_OPTIONS, PandaReach
+from envs.panda_analytic import PandaReachAnalytic
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = Path(__file__).parent / "reference" / "panda_fk.npz"
 NEUTRAL_EE = (0.0384, 0.0, 0.1974)  # TASKS.md, rounded to 0.1 mm
+# The behavioural tests run on both: MJX, and the closed-form dynamics of the same MJCF.
+ENVS = {"mjx": PandaReach, "closed-form": PandaReachAnalytic}
 
 
 def jit(fn):
@@ -34,9 +37,26 @@ def reference():
     return data["joint_angles"], data["ee_position"]
 
 
+@pytest.fixture(scope="module", params=list(ENVS))
+def env_class(request):
+    return ENVS[request.param]
+
+
 @pytest.fixture(scope="module")
-def env():
+def env(env_class):
+    return env_class()
+
+
+@pytest.fixture(scope="module")
+def mjx_env():
+    """For the kinematics tests: the two envs share the FK."""
     return PandaReach()
+
+
+def goal_of(state):
+    """The goal in the pipeline state: MJX's mocap target, or the closed form's field."""
+    data = state.pipeline_state
+    return data.mocap_pos[0] if isinstance(data, mjx.Data) else data.goal
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +74,8 @@ def start(reset):
     return reset(jax.random.PRNGKey(0))
 
 
-def test_forward_kinematics_matches_panda_gym(env, reference):
-    joint_angles, ee = reference
+def test_forward_kinematics_matches_panda_gym(mjx_env, reference):
+    env, (joint_angles, ee) = mjx_env, reference
     err = np.linalg.norm(np.asarray(jit(env.forward_kinematics)(joint_angles)) - ee, axis=-1)
     print(f"FK float32: max error {err.max():.2e} m over {len(err)} poses")
     assert err.max() < 1e-4  # measured 2.5e-7 m: float32 rounding only
@@ -80,9 +100,9 @@ def test_forward_kinematics_float64(reference):
     assert err < 1e-6  # measured 6.6e-8 m: the reference's own rounding
 
 
-def test_mjx_and_c_kinematics_agree(env, reference):
+def test_mjx_and_c_kinematics_agree(mjx_env, reference):
     """The MJCF itself (C MuJoCo, float64) and MJX's kinematics give the same grasp site."""
-    joint_angles, ee = reference
+    env, (joint_angles, ee) = mjx_env, reference
     m, d = env.mj_model, mujoco.MjData(env.mj_model)
     site = m.site("grasp").id
     c_pos = []
@@ -111,7 +131,7 @@ def test_reset(env, start):
     assert start.obs.shape == (env.observation_size,) == (9,)
     np.testing.assert_array_equal(start.obs[3:6], 0.0)
     np.testing.assert_allclose(start.obs[:3], env.ee_position(start), atol=1e-6)
-    np.testing.assert_array_equal(env.desired_goal(start.obs), data.mocap_pos[0])
+    np.testing.assert_array_equal(env.desired_goal(start.obs), goal_of(start))
 
 
 def test_goal_distribution(env):
@@ -178,7 +198,7 @@ def test_scripted_policy_reaches_the_goal(env):
     np.testing.assert_array_equal(reward, success - 1.0)  # sparse reward agrees
 
 
-def test_goal_interface_and_reward(env, start):
+def test_goal_interface_and_reward(env, env_class, start):
     obs = start.obs
     goal = jnp.array([0.1, -0.05, 0.2])
     relabelled = env.replace_goal(obs, goal)
@@ -197,15 +217,15 @@ def test_goal_interface_and_reward(env, start):
     assert float(env.reward(achieved, near)) == 0.0
     assert float(env.reward(achieved, far)) == -1.0
     assert float(env.reward(achieved, near, threshold=0.02)) == -1.0
-    dense = PandaReach(reward_type="dense")
+    dense = env_class(reward_type="dense")
     np.testing.assert_allclose(dense.reward(achieved, jnp.stack([near, far])), [-0.03, -0.06])
-    assert PandaReach(threshold=0.02).threshold == 0.02
+    assert env_class(threshold=0.02).threshold == 0.02
     with pytest.raises(ValueError):
-        PandaReach(control="torque")
+        env_class(control="torque")
 
 
-def test_joint_control(start):
-    env = PandaReach(control="joints")
+def test_joint_control(env_class, start):
+    env = env_class(control="joints")
     assert (env.action_size, env.observation_size) == (7, 9)
     step = jit(jax.vmap(env.step, in_axes=(None, 0)))
     actions = jnp.concatenate([jnp.zeros((1, 7)), jnp.eye(7), -jnp.eye(7)])

@@ -1,0 +1,201 @@
+"""The closed-form Panda against MuJoCo's C library and against the MJX PandaReach.
+
+Its behaviour as a task (reset pose, holding, 5 cm steps, the scripted policy) is in
+test_panda_env.py, parametrized over both envs.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from envs.panda import MODEL_PATH, XLA_CPU_OPTIONS, PandaReach
+from envs.panda_analytic import ArmDynamics, PandaReachAnalytic
+
+ROOT = Path(__file__).resolve().parents[1]
+# float64 needs its own process: the suite runs in float32.
+DYNAMICS_SCRIPT = """
+import json
+import jax, jax.numpy as jnp, mujoco, numpy as np
+from envs.panda import MODEL_PATH
+from envs.panda_analytic import ArmDynamics
+
+def errors(model, states):
+    arm, data = ArmDynamics.from_model(model), mujoco.MjData(model)
+    q, v, ctrl = (jnp.asarray(x) for x in states)
+    matrix = jax.jit(jax.vmap(lambda q: jnp.stack([jnp.stack(row) for row in arm.mass_matrix(q)])))
+    ours = dict(
+        M=matrix(q), c=jax.jit(jax.vmap(arm.coriolis))(q, v),
+        qacc=jax.jit(jax.vmap(arm.acceleration))(q, v, ctrl),
+    )
+    ours["qpos"], ours["qvel"] = jax.jit(jax.vmap(arm.step))(q, v, ctrl)
+    worst = dict.fromkeys(["gravity", *ours], 0.0)
+    rel = lambda a, b: float(np.abs(np.asarray(a) - b).max() / max(1.0, np.abs(b).max()))
+    for i in range(len(states[0])):
+        data.qpos[:], data.qvel[:], data.ctrl[:] = states[0][i], 0, states[2][i]
+        mujoco.mj_forward(model, data)  # at rest: qfrc_bias is gravity alone
+        # gravcomp (in qfrc_passive) against gravity's bias force, over its size
+        left = np.abs(data.qfrc_gravcomp - data.qfrc_bias).max() / np.abs(data.qfrc_bias).max()
+        worst["gravity"] = max(worst["gravity"], float(left))
+        data.qvel[:] = states[1][i]
+        mujoco.mj_forward(model, data)
+        full = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, full)
+        # c: qfrc_bias less its gravity part, which qfrc_gravcomp equals
+        theirs = dict(M=full, c=data.qfrc_bias - data.qfrc_gravcomp, qacc=data.qacc.copy())
+        mujoco.mj_step(model, data)
+        theirs.update(qpos=data.qpos, qvel=data.qvel)
+        for name, value in theirs.items():
+            worst[name] = max(worst[name], rel(ours[name][i], value))
+    return worst
+
+model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+rng = np.random.default_rng(0)
+n = 300
+low, high = model.jnt_range.T
+# ctrl beyond its range too, which MuJoCo clamps
+states = (rng.uniform(low, high, (n, 7)), rng.uniform(-3, 3, (n, 7)),
+          rng.uniform(low - 0.2, high + 0.2, (n, 7)))
+result = {"panda": errors(model, states)}
+model.dof_damping[:] = rng.uniform(0.5, 5.0, 7)  # joint damping: implicit, as kv
+result["damped"] = errors(model, tuple(x[:50] for x in states))
+print(json.dumps(result))
+"""
+
+
+def jit(fn):
+    return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
+
+
+def test_dynamics_match_mujoco_c_in_float64():
+    """300 random states (angles over the joint ranges, speeds to 3 rad/s, ctrl past
+    ctrlrange too): mass matrix, Coriolis forces, mj_forward's qacc and one mj_step,
+    relative to max(1, |MuJoCo's|); and the same with joint damping on (50 states)."""
+    env = {**os.environ, "JAX_ENABLE_X64": "1", "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, "-c", DYNAMICS_SCRIPT],
+        env=env, capture_output=True, text=True, cwd=ROOT,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    print("max relative errors against MuJoCo C:", json.dumps(result, indent=1))
+    for errors in result.values():
+        assert max(errors.values()) < 1e-10, errors
+
+
+BATCH = 64
+
+
+@pytest.fixture(scope="module")
+def envs():
+    return PandaReach(), PandaReachAnalytic()
+
+
+@pytest.fixture(scope="module")
+def steps(envs):
+    """Each env's batched step, compiled once for both tests (MJX's takes ~30 s)."""
+    return tuple(jit(jax.vmap(env.step)) for env in envs)
+
+
+def _random_states(env, key, n):
+    """States at random angles (within the joint ranges), speeds and goals."""
+    q_key, v_key, goal_key = jax.random.split(key, 3)
+    q = jax.random.uniform(q_key, (n, 7), minval=env._low, maxval=env._high)
+    v = jax.random.uniform(v_key, (n, 7), minval=-1.0, maxval=1.0)
+    goal = jax.random.uniform(
+        goal_key, (n, 3), minval=jnp.asarray(env.goal_low), maxval=jnp.asarray(env.goal_high)
+    )
+    state = jax.vmap(env.reset_to)(q, goal)
+    return state.replace(pipeline_state=state.pipeline_state.replace(qvel=v))
+
+
+def test_one_step_follows_the_mjx_panda_in_float32(envs, steps):
+    """One env step (20 substeps and the IK) from 64 random states and actions."""
+    key, action_key = jax.random.split(jax.random.PRNGKey(3))
+    actions = jax.random.uniform(action_key, (BATCH, 3), minval=-1, maxval=1)
+    results = []
+    for env, step in zip(envs, steps, strict=True):
+        state = step(_random_states(env, key, BATCH), actions)
+        results.append(
+            (state.pipeline_state.qpos, state.pipeline_state.qvel, state.obs, state.reward)
+        )
+    (q_mjx, v_mjx, obs_mjx, r_mjx), (q_ours, v_ours, obs_ours, r_ours) = results
+    errors = {
+        "qpos": float(jnp.abs(q_ours - q_mjx).max()),
+        "qvel": float(jnp.abs(v_ours - v_mjx).max()),
+        "ee": float(jnp.abs(obs_ours[:, :3] - obs_mjx[:, :3]).max()),
+    }
+    print("one step, closed form vs MJX (float32), max abs:", errors)
+    # measured 4.8e-7 rad, 2.4e-7 m and 4.8e-5 rad/s: float32 rounding in two orders
+    # of arithmetic (the servos pull at up to 1e5 N m/rad, so speeds show it most)
+    assert errors["qpos"] < 1e-5 and errors["ee"] < 1e-5
+    assert errors["qvel"] < 1e-3
+    np.testing.assert_array_equal(r_ours, r_mjx)
+
+
+def test_scripted_episodes_follow_the_mjx_panda(envs, steps):
+    """64 50-step episodes of the scripted policy clip((goal - ee) / 0.05, -1, 1)."""
+    keys = jax.random.split(jax.random.PRNGKey(4), BATCH)
+    trajectories = []
+    for env, step in zip(envs, steps, strict=True):
+        state = jit(jax.vmap(env.reset))(keys)
+        ee, rewards = [], []
+        for _ in range(env.episode_length):  # a Python loop: one compile of the step
+            obs = state.obs
+            action = jnp.clip((env.desired_goal(obs) - env.achieved_goal(obs)) / 0.05, -1, 1)
+            state = step(state, action)
+            ee.append(state.obs[:, :3])
+            rewards.append(state.reward)
+        trajectories.append((np.stack(ee), np.stack(rewards)))
+    (ee_mjx, r_mjx), (ee_ours, r_ours) = trajectories
+    error = float(np.abs(ee_ours - ee_mjx).max())
+    print(f"scripted episodes: max ee difference {error:.1e} m, rewards equal "
+          f"{float((r_ours == r_mjx).mean()):.4f}")  # fmt: skip
+    assert error < 1e-5  # measured 3.0e-7 m
+    assert (r_ours == r_mjx).mean() > 0.999  # a rare float32 tie at the threshold
+
+
+def _edited(edit):
+    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    edit(model)
+    return model
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda m: m.body_gravcomp.__setitem__(m.body("link3").id, 0), "gravcomp=1"),
+        (lambda m: m.body_gravcomp.__setitem__(m.body("hand").id, 0.5), "gravcomp=1"),
+        (lambda m: setattr(m.opt, "integrator", mujoco.mjtIntegrator.mjINT_EULER), "implicitfast"),
+        (lambda m: m.jnt_axis.__setitem__(2, (0, 1, 0)), "serial chain of hinges"),
+        (lambda m: m.jnt_pos.__setitem__(4, (0.01, 0, 0)), "serial chain of hinges"),
+        (lambda m: m.qpos0.__setitem__(3, 0.1), "serial chain of hinges"),  # joint ref
+        (lambda m: setattr(m.opt, "disableflags", 0), "contacts and joint limits disabled"),
+        (lambda m: m.dof_frictionloss.__setitem__(0, 0.1), "no friction loss"),
+        (lambda m: m.jnt_stiffness.__setitem__(1, 10.0), "no joint stiffness"),
+        (lambda m: setattr(m.opt, "viscosity", 1e-5), "no fluid forces"),
+        (lambda m: m.actuator_forcelimited.__setitem__(3, True), "no force limits"),
+        (lambda m: m.actuator_gear.__setitem__(0, (2, 0, 0, 0, 0, 0)), "gear 1"),
+    ],
+)
+def test_refuses_a_model_that_the_equations_do_not_describe(edit, message):
+    with pytest.raises(ValueError, match=message):
+        ArmDynamics.from_model(_edited(edit))
+
+
+def test_reads_the_panda_as_seven_links_with_the_hand_on_the_last():
+    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    arm = ArmDynamics.from_model(model)
+    hand, link7 = model.body("hand").id, model.body("link7").id
+    assert arm.n == 7
+    np.testing.assert_allclose(arm.mass[-1], model.body_mass[link7] + model.body_mass[hand])
+    np.testing.assert_allclose(arm.mass[:-1], model.body_mass[model.body("link1").id : link7])
+    np.testing.assert_allclose(arm.armature, 0.1)
+    np.testing.assert_allclose(arm.servo_bias[:, 1], -arm.servo_gain)  # position servos
