@@ -226,9 +226,10 @@ class ArmDynamics:
                 # damping only (no Coriolis derivative); the stiffness kp stays explicit.
                 derivative = b2 - float(self.damping[i])
                 matrix[i][i] = matrix[i][i] - self.timestep * derivative
-        # XLA would otherwise recompute all the above inside each kernel of the solve
-        # (its divisions are "expensive" ops that it will not duplicate, but it does
-        # duplicate cheap producers): materialise the matrix and force once.
+        # Materialise the matrix and force once, so that XLA cannot recompute the
+        # kinematics inside each kernel of the solve (it duplicates cheap producers
+        # into consumers). A guard, not a measured gain: on the CPU the substep has as
+        # many fusions without it; the GPU has not been measured.
         return jax.lax.optimization_barrier((force, matrix))
 
     def acceleration(self, q: jax.Array, v: jax.Array, ctrl: jax.Array) -> jax.Array:
