@@ -22,6 +22,7 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
+from envs.clamping import ctrl_bounds
 from envs.panda import PandaReach
 
 _DISABLE = mujoco.mjtDisableBit
@@ -31,10 +32,7 @@ _HARMLESS_ENABLE = (
     _ENABLE.mjENBL_ENERGY | _ENABLE.mjENBL_FWDINV | _ENABLE.mjENBL_INVDISCRETE
     | _ENABLE.mjENBL_DIAGEXACT | _ENABLE.mjENBL_OVERRIDE
 )  # fmt: skip
-_REFUSED_DISABLE = {
-    _DISABLE.mjDSBL_ACTUATION: "actuation",
-    _DISABLE.mjDSBL_CLAMPCTRL: "ctrl clamping",
-}
+_REFUSED_DISABLE = {_DISABLE.mjDSBL_ACTUATION: "actuation"}
 
 
 @struct.dataclass
@@ -68,7 +66,7 @@ class ArmDynamics:
     damping: np.ndarray  # (n,)
     servo_gain: np.ndarray  # (n,) force = gain ctrl + bias[0] + bias[1] q + bias[2] qdot
     servo_bias: np.ndarray  # (n, 3)
-    ctrl_low: np.ndarray  # (n,)
+    ctrl_low: np.ndarray  # (n,) where MuJoCo clamps ctrl (infinite: nowhere)
     ctrl_high: np.ndarray  # (n,)
     timestep: float
 
@@ -94,6 +92,7 @@ class ArmDynamics:
         damping = model.dof_damping[dof].copy()
         if model.opt.disableflags & _DISABLE.mjDSBL_DAMPER:
             damping[:] = 0.0
+        ctrl_low, ctrl_high = ctrl_bounds(model, actuators)
         return cls(
             offset_pos=offset_pos,
             offset_rot=offset_rot,
@@ -104,8 +103,8 @@ class ArmDynamics:
             damping=damping,
             servo_gain=model.actuator_gainprm[actuators, 0].copy(),
             servo_bias=model.actuator_biasprm[actuators, :3].copy(),
-            ctrl_low=model.actuator_ctrlrange[actuators, 0].copy(),
-            ctrl_high=model.actuator_ctrlrange[actuators, 1].copy(),
+            ctrl_low=ctrl_low,
+            ctrl_high=ctrl_high,
             timestep=float(model.opt.timestep),
         )
 
@@ -332,7 +331,7 @@ def _check_options(model: mujoco.MjModel) -> None:
     refused = [name for flag, name in _REFUSED_DISABLE.items() if flags & flag]
     if refused or model.opt.enableflags & ~_HARMLESS_ENABLE:
         raise ValueError(
-            f"the closed-form Panda needs actuation, ctrl clamping and no extra enable flags, "
+            f"the closed-form Panda needs actuation on and no extra enable flags, "
             f"got disabled {refused}, enableflags {model.opt.enableflags}"
         )
 

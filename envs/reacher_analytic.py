@@ -20,6 +20,7 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
+from envs.clamping import ctrl_bounds
 from envs.reacher import Reacher
 
 # MuJoCo's RK4 tableau: each stage's offset from the start, and the final weights.
@@ -54,7 +55,7 @@ class ArmParameters:
     armature: np.ndarray  # (2,)
     damping: np.ndarray  # (2,)
     gear: np.ndarray  # (2,)
-    ctrl_low: np.ndarray  # (2,)
+    ctrl_low: np.ndarray  # (2,) where MuJoCo clamps ctrl (infinite: nowhere)
     ctrl_high: np.ndarray  # (2,)
     limit_low: float  # joint1's range
     limit_high: float
@@ -79,6 +80,7 @@ class ArmParameters:
             spin_b1 + mass_b1 * com_b1 @ com_b1
             + spin_tip + mass_tip * (tip_pos + com_tip) @ (tip_pos + com_tip)
         )  # fmt: skip
+        ctrl_low, ctrl_high = ctrl_bounds(model, np.arange(model.nu))
         return cls(
             inertia0=float(spin0 + mass0 * com0 @ com0),
             inertia1=float(inertia1),
@@ -89,8 +91,8 @@ class ArmParameters:
             armature=model.dof_armature[dof].copy(),
             damping=model.dof_damping[dof].copy(),
             gear=model.actuator_gear[:, 0].copy(),
-            ctrl_low=model.actuator_ctrlrange[:, 0].copy(),
-            ctrl_high=model.actuator_ctrlrange[:, 1].copy(),
+            ctrl_low=ctrl_low,
+            ctrl_high=ctrl_high,
             limit_low=float(model.jnt_range[joint1, 0]),
             limit_high=float(model.jnt_range[joint1, 1]),
             limit_invweight=float(model.dof_invweight0[dof[1]]),

@@ -66,6 +66,8 @@ states = (rng.uniform(low, high, (n, 7)), rng.uniform(-3, 3, (n, 7)),
 result = {"panda": errors(model, states)}
 model.dof_damping[:] = rng.uniform(0.5, 5.0, 7)  # joint damping: implicit, as kv
 result["damped"] = errors(model, tuple(x[:50] for x in states))
+model.actuator_ctrllimited[::2] = 0  # ctrl past their range then acts unclamped
+result["damped, some ctrl unlimited"] = errors(model, tuple(x[:50] for x in states))
 print(json.dumps(result))
 """
 
@@ -77,7 +79,8 @@ def jit(fn):
 def test_dynamics_match_mujoco_c_in_float64():
     """300 random states (angles over the joint ranges, speeds to 3 rad/s, ctrl past
     ctrlrange too): mass matrix, Coriolis forces, mj_forward's qacc and one mj_step,
-    relative to max(1, |MuJoCo's|); and the same with joint damping on (50 states)."""
+    relative to max(1, |MuJoCo's|); and the same with joint damping on (50 states),
+    then also with every other actuator's ctrl unlimited."""
     env = {**os.environ, "JAX_ENABLE_X64": "1", "PYTHONPATH": str(ROOT)}
     out = subprocess.run(
         [sys.executable, "-c", DYNAMICS_SCRIPT],
