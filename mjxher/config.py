@@ -35,7 +35,8 @@ class TrainConfig:
 
     env: str = "reacher"
     """Task: reacher (Gymnasium Reacher-v5 as MJX), reacher-analytic (the same model and
-    physics in closed form, far fewer kernels per step) or panda-reach."""
+    physics in closed form, far fewer kernels per step), panda-reach (MJX), or
+    panda-reach-analytic (the same Panda, MuJoCo's equations in plain JAX)."""
     reward: Literal["sparse", "dense"] = "sparse"
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
     threshold: float | None = None
