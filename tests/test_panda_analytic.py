@@ -5,21 +5,17 @@ test_panda_env.py, parametrized over both envs.
 """
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from fresh_process import run_script
 
 from envs.panda import MODEL_PATH, XLA_CPU_OPTIONS, PandaReach
 from envs.panda_analytic import ArmDynamics, PandaReachAnalytic
 
-ROOT = Path(__file__).resolve().parents[1]
 # float64 needs its own process: the suite runs in float32.
 DYNAMICS_SCRIPT = """
 import json
@@ -81,13 +77,7 @@ def test_dynamics_match_mujoco_c_in_float64():
     ctrlrange too): mass matrix, Coriolis forces, mj_forward's qacc and one mj_step,
     relative to max(1, |MuJoCo's|); and the same with joint damping on (50 states),
     then also with every other actuator's ctrl unlimited."""
-    env = {**os.environ, "JAX_ENABLE_X64": "1", "PYTHONPATH": str(ROOT)}
-    out = subprocess.run(
-        [sys.executable, "-c", DYNAMICS_SCRIPT],
-        env=env, capture_output=True, text=True, cwd=ROOT,
-    )  # fmt: skip
-    assert out.returncode == 0, out.stderr
-    result = json.loads(out.stdout.strip().splitlines()[-1])
+    result = run_script(DYNAMICS_SCRIPT, JAX_ENABLE_X64="1")
     print("max relative errors against MuJoCo C:", json.dumps(result, indent=1))
     for errors in result.values():
         assert max(errors.values()) < 1e-10, errors

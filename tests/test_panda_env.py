@@ -1,8 +1,5 @@
 """PandaReach: kinematics against panda-gym's model, control, the goal interface."""
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import jax
@@ -10,12 +7,12 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from fresh_process import run_script
 from mujoco import mjx
 
 from envs.panda import NEUTRAL, XLA_CPU_OPTIONS, PandaReach
 from envs.panda_analytic import PandaReachAnalytic
 
-ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = Path(__file__).parent / "reference" / "panda_fk.npz"
 NEUTRAL_EE = (0.0384, 0.0, 0.1974)  # TASKS.md, rounded to 0.1 mm
 # The behavioural tests run on both: MJX, and the closed-form dynamics of the same MJCF.
@@ -90,12 +87,7 @@ def test_forward_kinematics_float64(reference):
         "assert p.dtype == jnp.float64; "
         "print(np.linalg.norm(np.asarray(p) - d['ee_position'], axis=-1).max())"
     )
-    env_vars = {**os.environ, "JAX_ENABLE_X64": "1", "PYTHONPATH": str(ROOT)}
-    out = subprocess.run(
-        [sys.executable, "-c", code], env=env_vars, cwd=ROOT, capture_output=True, text=True
-    )
-    assert out.returncode == 0, out.stderr
-    err = float(out.stdout.split()[-1])
+    err = float(run_script(code, JAX_ENABLE_X64="1"))
     print(f"FK float64: max error {err:.2e} m")
     assert err < 1e-6  # measured 6.6e-8 m: the reference's own rounding
 

@@ -3,10 +3,6 @@
 Its trajectories against Gymnasium's are in test_reacher_env.py, beside the MJX ones.
 """
 
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import jax
@@ -14,6 +10,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from fresh_process import run_script
 
 from envs import make_env
 from envs.reacher import MODEL_PATH
@@ -49,12 +46,7 @@ print(json.dumps({"error": worst, "limited": int(limited)}))
 def test_accelerations_match_mujoco_c_with_and_without_the_limit():
     """2,000 random states, 132 with joint1 past its limit: MuJoCo's forward dynamics
     (its solver converges on one scalar constraint) against the closed form, float64."""
-    env = {**os.environ, "JAX_ENABLE_X64": "1", "PYTHONPATH": str(ROOT)}
-    out = subprocess.run(
-        [sys.executable, "-c", ACCELERATION_SCRIPT],
-        env=env, capture_output=True, text=True, check=True, cwd=ROOT,
-    )  # fmt: skip
-    result = json.loads(out.stdout.strip().splitlines()[-1])
+    result = run_script(ACCELERATION_SCRIPT, JAX_ENABLE_X64="1")
     print("max relative acceleration error", result)
     assert result["limited"] > 100
     assert result["error"] < 1e-12

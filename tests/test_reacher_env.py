@@ -1,20 +1,16 @@
 """The Reacher (MJX, and in closed form) against Gymnasium's Reacher-v5 trajectories,
 and its goal interface."""
 
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from fresh_process import run_script
 
 from envs.reacher import MODEL_PATH
 
-ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = Path(__file__).parent / "reference" / "reacher_v5_traj.npz"
 PARITY_SCRIPT = """
 import json, sys
@@ -40,12 +36,7 @@ print(json.dumps({
 
 
 def parity_errors(env_name: str, x64: bool) -> dict:
-    env = {**os.environ, "JAX_ENABLE_X64": "1" if x64 else "0", "PYTHONPATH": str(ROOT)}
-    out = subprocess.run(
-        [sys.executable, "-c", PARITY_SCRIPT, str(REFERENCE), env_name],
-        env=env, capture_output=True, text=True, check=True, cwd=ROOT,
-    )  # fmt: skip
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_script(PARITY_SCRIPT, REFERENCE, env_name, JAX_ENABLE_X64="1" if x64 else "0")
 
 
 @pytest.mark.parametrize("env_name", ["reacher", "reacher-analytic"])

@@ -3,20 +3,18 @@
 import dataclasses
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from fresh_process import run_script
 
 from mjxher import ConfigError, TrainConfig
 from mjxher.grid import SweepConfig, expand, group_runs
 from mjxher.run import train
 from mjxher.sweep import SweepProgram, run_sweep
 
-ROOT = Path(__file__).resolve().parents[1]
 # The sweep's machinery does not depend on the env, and the closed-form Reacher
 # compiles in seconds where an MJX program takes a minute or more on 2 cores: these
 # tests use it. Training through MJX is tested in test_training.py and for Panda.
@@ -172,13 +170,10 @@ print(json.dumps(results))
 def test_sharded_sweep_equals_unsharded(tmp_path):
     """Three runs over four CPU devices (one padding run) against one device."""
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
-    env = {**os.environ, "XLA_FLAGS": flags, "PYTHONPATH": str(ROOT), "JAX_PLATFORMS": "cpu"}
     settings = {k: v for k, v in dataclasses.asdict(TINY).items() if k != "out_dir"}
-    out = subprocess.run(
-        [sys.executable, "-c", SHARDED_SCRIPT, json.dumps(settings), str(tmp_path)],
-        env=env, capture_output=True, text=True, cwd=ROOT, check=True,
-    )  # fmt: skip
-    results = json.loads(out.stdout.strip().splitlines()[-1])
+    results = run_script(
+        SHARDED_SCRIPT, json.dumps(settings), tmp_path, XLA_FLAGS=flags, JAX_PLATFORMS="cpu"
+    )
     sharded, single = results["4"], results["1"]
     assert len(sharded) == len(single) == 3
     for a, b in zip(sharded, single, strict=True):
