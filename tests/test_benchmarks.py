@@ -1,9 +1,15 @@
-"""The benchmarks' own logic: what the kernel count reads from optimized HLO."""
+"""The benchmarks' own logic: what the kernel count reads from optimized HLO, and the
+tables that sweep_tables.py makes of a sweep's files."""
+
+import csv
+import json
 
 import jax
 import jax.numpy as jnp
 
 from benchmarks.step_kernels import WHILE_OPCODE, count_kernels, loop_tree, summarize
+from benchmarks.sweep_tables import Args
+from benchmarks.sweep_tables import main as sweep_tables
 
 
 def test_kernel_count_finds_loops_and_their_trip_counts():
@@ -24,3 +30,43 @@ def test_kernel_count_finds_loops_and_their_trip_counts():
     # the fori loop's body counts 7 times, the while loop's once
     fori = next(loop for loop in tree["loops"] if loop["known_trip_count"] == 7)
     assert summary["kernels_per_step"] >= tree["kernels"] + 7 * fori["kernels"] + 1
+
+
+def _write_csv(path, rows):
+    with path.open("w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_sweep_tables_show_the_varying_settings_and_the_mean_over_seeds(tmp_path, capsys):
+    # two setups (strategy varies, env does not) x two seeds x two epochs
+    results = [
+        {"run": 2 * s + seed, "strategy": strategy, "env": "reacher", "seed": seed,
+         "epoch": epoch, "eval_success_rate": success}
+        for s, (strategy, rates) in enumerate([("future", [[0.5, 1.0], [0.7, 0.9]]),
+                                               ("none", [[0.0, 0.1], [0.2, 0.3]])])
+        for seed, per_epoch in enumerate(rates)
+        for epoch, success in enumerate(per_epoch, start=1)
+    ]  # fmt: skip
+    _write_csv(tmp_path / "results.csv", results)
+    summary = [
+        {"strategy": strategy, "env": "reacher", "seeds": 2, "final_success_mean": final,
+         "final_success_min": 0.0, "final_success_max": 1.0, "best_success_mean": final,
+         "first_epoch_90_mean": first, "seeds_reaching_90": reached}
+        for strategy, final, first, reached in [("future", 0.95, 2.0, 2), ("none", 0.2, "", 0)]
+    ]  # fmt: skip
+    _write_csv(tmp_path / "summary.csv", summary)
+    timings = [{"program": ["reacher", "sample"], "runs": 4, "compile_s": 12.345,
+                "epochs_trained": 2, "seconds_per_epoch": 1.5, "train_s": 3.0}]  # fmt: skip
+    (tmp_path / "timings.json").write_text(json.dumps(timings))
+
+    sweep_tables(Args(tmp_path))
+    summary_table, epochs_table, timings_table = capsys.readouterr().out.strip().split("\n\n")
+
+    assert summary_table.splitlines()[0].startswith("| strategy | seeds |")  # env is constant
+    assert "| future | 2 | 95.0% | 0.0% | 100.0% | 95.0% | 2 | 2 |" in summary_table
+    assert "| none | 2 | 20.0% | 0.0% | 100.0% | 20.0% | - | 0 |" in summary_table
+    assert epochs_table.splitlines()[0] == "| epoch | strategy=future | strategy=none |"
+    assert epochs_table.splitlines()[2:] == ["| 1 | 60.0% | 10.0% |", "| 2 | 95.0% | 20.0% |"]
+    assert "| reacher sample | 4 | 12.35 | 2 | 1.50 | 3.00 |" in timings_table
