@@ -87,7 +87,7 @@ def timings_table(timings: list[dict]) -> str:
 
 
 def _round(value) -> str:
-    return f"{value:.2f}" if isinstance(value, float) else str(value)
+    return "-" if value is None else f"{value:.2f}" if isinstance(value, float) else str(value)
 
 
 def main(args: Args) -> None:
