@@ -1,15 +1,15 @@
 """The benchmarks' own logic: what the kernel count reads from optimized HLO, and the
-tables that sweep_tables.py makes of a sweep's files."""
+tables that sweep_markdown.py makes of a sweep's files."""
 
-import csv
 import json
 
 import jax
 import jax.numpy as jnp
 
 from benchmarks.step_kernels import WHILE_OPCODE, count_kernels, loop_tree, summarize
-from benchmarks.sweep_tables import Args
-from benchmarks.sweep_tables import main as sweep_tables
+from benchmarks.sweep_markdown import Args
+from benchmarks.sweep_markdown import main as sweep_markdown
+from mjxher.sweep_tables import write_csv
 
 
 def test_kernel_count_finds_loops_and_their_trip_counts():
@@ -32,14 +32,7 @@ def test_kernel_count_finds_loops_and_their_trip_counts():
     assert summary["kernels_per_step"] >= tree["kernels"] + 7 * fori["kernels"] + 1
 
 
-def _write_csv(path, rows):
-    with path.open("w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-
-
-def test_sweep_tables_show_the_varying_settings_and_the_mean_over_seeds(tmp_path, capsys):
+def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_path, capsys):
     # two setups (strategy varies, env does not) x two seeds x two epochs
     results = [
         {"run": 2 * s + seed, "strategy": strategy, "env": "reacher", "seed": seed,
@@ -49,19 +42,19 @@ def test_sweep_tables_show_the_varying_settings_and_the_mean_over_seeds(tmp_path
         for seed, per_epoch in enumerate(rates)
         for epoch, success in enumerate(per_epoch, start=1)
     ]  # fmt: skip
-    _write_csv(tmp_path / "results.csv", results)
+    write_csv(tmp_path / "results.csv", results)
     summary = [
         {"strategy": strategy, "env": "reacher", "seeds": 2, "final_success_mean": final,
          "final_success_min": 0.0, "final_success_max": 1.0, "best_success_mean": final,
          "first_epoch_90_mean": first, "seeds_reaching_90": reached}
         for strategy, final, first, reached in [("future", 0.95, 2.0, 2), ("none", 0.2, "", 0)]
     ]  # fmt: skip
-    _write_csv(tmp_path / "summary.csv", summary)
+    write_csv(tmp_path / "summary.csv", summary)
     timings = [{"program": ["reacher", "sample"], "runs": 4, "compile_s": 12.345,
                 "epochs_trained": 2, "seconds_per_epoch": 1.5, "train_s": 3.0}]  # fmt: skip
     (tmp_path / "timings.json").write_text(json.dumps(timings))
 
-    sweep_tables(Args(tmp_path))
+    sweep_markdown(Args(tmp_path))
     summary_table, epochs_table, timings_table = capsys.readouterr().out.strip().split("\n\n")
 
     assert summary_table.splitlines()[0].startswith("| strategy | seeds |")  # env is constant

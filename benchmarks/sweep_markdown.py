@@ -1,6 +1,6 @@
-"""Markdown tables of a finished (or stopped) sweep, for docs/: what the sweep wrote, read back.
+"""Markdown tables of a finished (or stopped) sweep, for docs/, from the files it wrote.
 
-    python benchmarks/sweep_tables.py runs/kablation
+    python benchmarks/sweep_markdown.py runs/kablation
 
 Prints three tables: each setup's summary over seeds (final and best success, first
 epoch at 90%), the mean success rate of each setup per epoch, and each compiled
@@ -17,6 +17,8 @@ from collections import defaultdict
 from pathlib import Path
 
 import tyro
+
+from mjxher.sweep_tables import read_rows
 
 SUMMARY_METRICS = ["seeds", "final_success_mean", "final_success_min", "final_success_max",
                    "best_success_mean", "first_epoch_90_mean", "seeds_reaching_90"]  # fmt: skip
@@ -65,11 +67,12 @@ def summary_table(summary: list[dict], setting_columns: list[str]) -> str:
 
 
 def per_epoch_table(results: list[dict], setting_columns: list[str]) -> str:
-    """Rows: epochs; columns: setups; cells: mean evaluation success rate over seeds."""
+    """Rows: epochs; columns: setups; cells: mean evaluation success rate over seeds.
+    `results` as `read_rows` types them."""
     success = defaultdict(list)
     for row in results:
         setup = " ".join(f"{c}={row[c]}" for c in setting_columns) or "all"
-        success[(setup, int(row["epoch"]))].append(float(row["eval_success_rate"]))
+        success[(setup, row["epoch"])].append(row["eval_success_rate"])
     setups = list(dict.fromkeys(setup for setup, _ in success))
     epochs = sorted({epoch for _, epoch in success})
     rows = [[epoch] + [_mean(success.get((setup, epoch))) for setup in setups] for epoch in epochs]
@@ -92,7 +95,7 @@ def _round(value) -> str:
 
 def main(args: Args) -> None:
     summary = read_csv(args.sweep_dir / "summary.csv")
-    results = read_csv(args.sweep_dir / "results.csv")
+    results = read_rows(args.sweep_dir / "results.csv")
     timings = json.loads((args.sweep_dir / "timings.json").read_text())
     settings = varying_settings(summary)
     print(summary_table(summary, settings), end="\n\n")
