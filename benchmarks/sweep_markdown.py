@@ -80,7 +80,7 @@ def per_epoch_table(results: list[dict], setting_columns: list[str]) -> str:
 
 
 def _mean(values: list[float] | None) -> str:
-    return f"{sum(values) / len(values):.1%}" if values else ""
+    return f"{sum(values) / len(values):.1%}" if values else "-"
 
 
 def timings_table(timings: list[dict]) -> str:
