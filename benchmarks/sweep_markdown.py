@@ -85,7 +85,9 @@ def _mean(values: list[float] | None) -> str:
 
 def timings_table(timings: list[dict]) -> str:
     columns = ["program", "runs", "compile_s", "epochs_trained", "seconds_per_epoch", "train_s"]
-    rows = [[" ".join(t["program"])] + [_round(t[c]) for c in columns[1:]] for t in timings]
+    # an insert-mode program's key ends with its strategy and k (an int)
+    rows = [[" ".join(map(str, t["program"]))] + [_round(t[c]) for c in columns[1:]]
+            for t in timings]  # fmt: skip
     return markdown(columns, rows)
 
 

@@ -51,7 +51,9 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
     ]  # fmt: skip
     write_csv(tmp_path / "summary.csv", summary)
     timings = [{"program": ["reacher", "sample"], "runs": 4, "compile_s": 12.345,
-                "epochs_trained": 2, "seconds_per_epoch": 1.5, "train_s": 3.0}]  # fmt: skip
+                "epochs_trained": 2, "seconds_per_epoch": 1.5, "train_s": 3.0},
+               {"program": ["reacher", "insert", "ee", "kfinal", 4], "runs": 2, "compile_s": 9.0,
+                "epochs_trained": 1, "seconds_per_epoch": 2.0, "train_s": 2.0}]  # fmt: skip
     (tmp_path / "timings.json").write_text(json.dumps(timings))
 
     sweep_markdown(Args(tmp_path))
@@ -63,3 +65,4 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
     assert epochs_table.splitlines()[0] == "| epoch | strategy=future | strategy=none |"
     assert epochs_table.splitlines()[2:] == ["| 1 | 60.0% | 10.0% |", "| 2 | 95.0% | 20.0% |"]
     assert "| reacher sample | 4 | 12.35 | 2 | 1.50 | 3.00 |" in timings_table
+    assert "| reacher insert ee kfinal 4 | 2 | 9.00 | 1 | 2.00 | 2.00 |" in timings_table
