@@ -5,12 +5,12 @@
 Prints three tables: each setup's summary over seeds (final and best success, first
 epoch at 90%), the mean success rate of each setup per epoch, and each compiled
 program's compile time and seconds per epoch. Only the settings that differ between
-setups are shown as columns.
+setups are shown as columns. The summary is computed from results.csv as the sweep
+computes summary.csv, so a sweep killed before writing its summary still has one.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 from collections import defaultdict
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import tyro
 
-from mjxher.sweep_tables import read_rows
+from mjxher.sweep_tables import read_rows, summarize_setups
 
 SUMMARY_METRICS = ["seeds", "final_success_mean", "final_success_min", "final_success_max",
                    "best_success_mean", "first_epoch_90_mean", "seeds_reaching_90"]  # fmt: skip
@@ -27,12 +27,7 @@ SUMMARY_METRICS = ["seeds", "final_success_mean", "final_success_min", "final_su
 @dataclasses.dataclass(frozen=True)
 class Args:
     sweep_dir: tyro.conf.Positional[Path]
-    """A sweep's directory (holds summary.csv, results.csv and timings.json)."""
-
-
-def read_csv(path: Path) -> list[dict]:
-    with path.open(newline="") as file:
-        return list(csv.DictReader(file))
+    """A sweep's directory (holds results.csv and, once the sweep ended, timings.json)."""
 
 
 def varying_settings(summary: list[dict]) -> list[str]:
@@ -48,12 +43,12 @@ def markdown(columns: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
-def _number(value: str) -> str:
-    return f"{float(value):g}" if value else "-"
+def _number(value: float | None) -> str:
+    return "-" if value is None else f"{value:g}"
 
 
-def _percent(value: str) -> str:
-    return f"{float(value):.1%}" if value else "-"
+def _percent(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1%}"
 
 
 def summary_table(summary: list[dict], setting_columns: list[str]) -> str:
@@ -96,13 +91,19 @@ def _round(value) -> str:
 
 
 def main(args: Args) -> None:
-    summary = read_csv(args.sweep_dir / "summary.csv")
-    results = read_rows(args.sweep_dir / "results.csv")
-    timings = json.loads((args.sweep_dir / "timings.json").read_text())
+    results_path = args.sweep_dir / "results.csv"
+    if not results_path.exists():
+        raise SystemExit(f"{results_path} not found: no epoch of this sweep has finished")
+    results = read_rows(results_path)
+    summary = summarize_setups(results)
     settings = varying_settings(summary)
     print(summary_table(summary, settings), end="\n\n")
     print(per_epoch_table(results, settings), end="\n\n")
-    print(timings_table(timings))
+    timings_path = args.sweep_dir / "timings.json"
+    if timings_path.exists():
+        print(timings_table(json.loads(timings_path.read_text())))
+    else:
+        print(f"(no {timings_path.name}: the sweep was killed before it could write it)")
 
 
 if __name__ == "__main__":

@@ -43,13 +43,6 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
         for epoch, success in enumerate(per_epoch, start=1)
     ]  # fmt: skip
     write_csv(tmp_path / "results.csv", results)
-    summary = [
-        {"strategy": strategy, "env": "reacher", "seeds": 2, "final_success_mean": final,
-         "final_success_min": 0.0, "final_success_max": 1.0, "best_success_mean": final,
-         "first_epoch_90_mean": first, "seeds_reaching_90": reached}
-        for strategy, final, first, reached in [("future", 0.95, 2.0, 2), ("none", 0.2, "", 0)]
-    ]  # fmt: skip
-    write_csv(tmp_path / "summary.csv", summary)
     timings = [{"program": ["reacher", "sample"], "runs": 4, "compile_s": 12.345,
                 "epochs_trained": 2, "seconds_per_epoch": 1.5, "train_s": 3.0},
                {"program": ["reacher", "insert", "ee", "kfinal", 4], "runs": 2, "compile_s": 9.0,
@@ -60,9 +53,21 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
     summary_table, epochs_table, timings_table = capsys.readouterr().out.strip().split("\n\n")
 
     assert summary_table.splitlines()[0].startswith("| strategy | seeds |")  # env is constant
-    assert "| future | 2 | 95.0% | 0.0% | 100.0% | 95.0% | 2 | 2 |" in summary_table
-    assert "| none | 2 | 20.0% | 0.0% | 100.0% | 20.0% | - | 0 |" in summary_table
+    # the summary over seeds comes from results.csv: final 1.0 and 0.9, both >= 0.9 at epoch 2
+    assert "| future | 2 | 95.0% | 90.0% | 100.0% | 95.0% | 2 | 2 |" in summary_table
+    assert "| none | 2 | 20.0% | 10.0% | 30.0% | 20.0% | - | 0 |" in summary_table
     assert epochs_table.splitlines()[0] == "| epoch | strategy=future | strategy=none |"
     assert epochs_table.splitlines()[2:] == ["| 1 | 60.0% | 10.0% |", "| 2 | 95.0% | 20.0% |"]
     assert "| reacher sample | 4 | 12.35 | 2 | 1.50 | 3.00 |" in timings_table
     assert "| reacher insert ee kfinal 4 | 2 | 9.00 | 1 | 2.00 | 2.00 |" in timings_table
+
+
+def test_sweep_markdown_of_a_killed_sweep_still_shows_its_finished_epochs(tmp_path, capsys):
+    # a sweep killed outright (SIGKILL) leaves results.csv but neither summary nor timings
+    write_csv(
+        tmp_path / "results.csv",
+        [{"run": 0, "strategy": "future", "seed": 0, "epoch": 1, "eval_success_rate": 0.25}],
+    )
+    sweep_markdown(Args(tmp_path))
+    out = capsys.readouterr().out
+    assert "| 1 | 25.0% |" in out and "no timings.json" in out
