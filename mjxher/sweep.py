@@ -8,8 +8,10 @@ mesh axis `runs`. Results go to tidy tables (`mjxher.sweep_tables`).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import jax
@@ -108,25 +110,35 @@ class SweepProgram:
         return state, metrics
 
 
-def _train_program(
-    program, key, indices, checkpointer, previous, rows, out, print_fn, timings: list
-) -> None:
+@dataclasses.dataclass
+class SweepRecord:
+    """What a sweep writes as its programs train: rows (run × epoch) and timings."""
+
+    out: Path
+    print_fn: Callable[[str], None]
+    previous: list[dict]  # the rows of a stopped earlier run of this sweep, or none
+    rows: list[dict] = dataclasses.field(default_factory=list)
+    timings: list[dict] = dataclasses.field(default_factory=list)
+
+
+def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> None:
     """Train one program to the last epoch from its latest checkpoint; append its rows.
 
-    `previous` holds the rows of a stopped earlier run (empty when there is none).
-    Its record in `timings` is filled in as epochs finish, so a stopped sweep keeps it."""
+    Its entry in `record.timings` is updated after every epoch, so a stopped sweep keeps
+    it."""
     base = program.trainer.config
+    rows, print_fn = record.rows, record.print_fn
     settings = [run_settings(run) for run in program.runs]  # once, not every epoch
     state = program.init()
     done = checkpointer.latest_step() or 0
     if done:
         state = checkpointer.restore_latest(state)
         own = set(indices)
-        rows.extend(r for r in previous if r["run"] in own and r["epoch"] <= done)
+        rows.extend(r for r in record.previous if r["run"] in own and r["epoch"] <= done)
         print_fn(f"program {key}: resumed at epoch {done}")
     timing = {"program": list(key), "runs": len(indices), "compile_s": 0.0, "train_s": 0.0,
               "epochs_trained": 0, "seconds_per_epoch": None}  # fmt: skip
-    timings.append(timing)
+    record.timings.append(timing)
     if done < base.epochs:
         start = time.perf_counter()
         program.compile(state)
@@ -152,7 +164,7 @@ def _train_program(
                  f"min {success.min():6.1%} max {success.max():6.1%}  {seconds:6.1f} s  "
                  f"{updates:,.0f} updates/s summed")  # fmt: skip
         if jax.process_index() == 0:
-            write_csv(out / "results.csv", rows)
+            write_csv(record.out / "results.csv", rows)
         checkpointer.save(epoch, state)
 
 
@@ -200,22 +212,20 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
             "runs": settings, "memory_plan": plans, **provenance(),
         }, indent=2) + "\n")  # fmt: skip
 
-    rows: list[dict] = []
-    timings = []
+    record = SweepRecord(out, print_fn, previous)
     try:
         for number, (key, program, indices) in enumerate(programs):
             checkpointer = Checkpointer(out / "checkpoints" / f"program-{number}",
                                         enabled=base.checkpoint)  # fmt: skip
             try:
-                _train_program(program, key, indices, checkpointer, previous, rows, out,
-                               print_fn, timings)  # fmt: skip
+                _train_program(program, key, indices, checkpointer, record)
             finally:
                 checkpointer.close()
     except KeyboardInterrupt:
         print_fn(f"interrupted: finished epochs are in {out}; rerun the same command to resume"
                  if base.checkpoint else f"interrupted: finished epochs are in {out}")  # fmt: skip
-    summary = summarize_setups(rows)
+    summary = summarize_setups(record.rows)
     if is_main:
         write_csv(out / "summary.csv", summary)
-        (out / "timings.json").write_text(json.dumps(timings, indent=2) + "\n")
-    return {"dir": str(out), "rows": rows, "summary": summary, "timings": timings}
+        (out / "timings.json").write_text(json.dumps(record.timings, indent=2) + "\n")
+    return {"dir": str(out), "rows": record.rows, "summary": summary, "timings": record.timings}
