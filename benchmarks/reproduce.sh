@@ -42,7 +42,8 @@ case $step in
       reward=sparse,dense --seeds 5 --no-checkpoint --out-dir "$out" --name panda ;;
   panda-analytic)  # issues 3 and 5: the closed-form Panda's env step, and the experiment
     # above on it (MuJoCo's dynamics of the same MJCF, checked against MuJoCo C)
-    run envstep-panda-analytic 90 python benchmarks/env_step.py --env panda-reach-analytic \
+    # 150 s: on an H100 each size compiles in about 15 s; 90 s ended during the 262,144 envs
+    run envstep-panda-analytic 150 python benchmarks/env_step.py --env panda-reach-analytic \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-panda-analytic"
     run panda-analytic 300 python train.py sweep --env panda-reach-analytic \
       --grid strategy=future,none reward=sparse,dense --seeds 5 --no-checkpoint \
