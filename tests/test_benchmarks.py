@@ -5,6 +5,7 @@ import json
 
 import jax
 import jax.numpy as jnp
+import pytest
 
 from benchmarks.step_kernels import WHILE_OPCODE, count_kernels, loop_tree, summarize
 from benchmarks.sweep_markdown import Args
@@ -71,3 +72,8 @@ def test_sweep_markdown_of_a_killed_sweep_still_shows_its_finished_epochs(tmp_pa
     sweep_markdown(Args(tmp_path))
     out = capsys.readouterr().out
     assert "| 1 | 25.0% |" in out and "no timings.json" in out
+
+
+def test_sweep_markdown_of_a_directory_without_results_says_so(tmp_path):
+    with pytest.raises(SystemExit, match="no epoch of this sweep has finished"):
+        sweep_markdown(Args(tmp_path))
