@@ -4,7 +4,8 @@
 
 Prints three tables: each setup's summary over seeds (final and best success, first
 epoch at 90%), the mean success rate of each setup per epoch, and each compiled
-program's compile time and seconds per epoch. Only the settings that differ between
+program's compile time and seconds per epoch (`--per-seed`: also every seed's success
+rate per setup and epoch). Only the settings that differ between
 setups are shown as columns. The summary is computed from results.csv as the sweep
 computes summary.csv, so a sweep killed before writing its summary still has one.
 """
@@ -28,6 +29,8 @@ SUMMARY_METRICS = ["seeds", "final_success_mean", "final_success_min", "final_su
 class Args:
     sweep_dir: tyro.conf.Positional[Path]
     """A sweep's directory (holds results.csv and, once the sweep ended, timings.json)."""
+    per_seed: bool = False
+    """Also print every seed's success rate per setup and epoch, with the epoch's seconds."""
 
 
 def varying_settings(summary: list[dict]) -> list[str]:
@@ -61,17 +64,37 @@ def summary_table(summary: list[dict], setting_columns: list[str]) -> str:
     return markdown(columns, rows)
 
 
-def per_epoch_table(results: list[dict], setting_columns: list[str]) -> str:
-    """Rows: epochs; columns: setups; cells: mean evaluation success rate over seeds.
+def by_setup_and_epoch(results: list[dict], setting_columns: list[str]) -> dict:
+    """{(setup, epoch): rows in seed order}; a setup is named by its varying settings.
     `results` as `read_rows` types them."""
-    success = defaultdict(list)
-    for row in results:
+    groups = defaultdict(list)
+    for row in sorted(results, key=lambda row: row["seed"]):
         setup = " ".join(f"{c}={row[c]}" for c in setting_columns) or "all"
-        success[(setup, row["epoch"])].append(row["eval_success_rate"])
-    setups = list(dict.fromkeys(setup for setup, _ in success))
-    epochs = sorted({epoch for _, epoch in success})
-    rows = [[epoch] + [_mean(success.get((setup, epoch))) for setup in setups] for epoch in epochs]
+        groups[(setup, row["epoch"])].append(row)
+    return groups
+
+
+def per_epoch_table(results: list[dict], setting_columns: list[str]) -> str:
+    """Rows: epochs; columns: setups; cells: mean evaluation success rate over seeds."""
+    groups = by_setup_and_epoch(results, setting_columns)
+    setups = list(dict.fromkeys(setup for setup, _ in groups))
+    epochs = sorted({epoch for _, epoch in groups})
+    rows = [[epoch] + [_mean([r["eval_success_rate"] for r in groups.get((setup, epoch), [])])
+                       for setup in setups] for epoch in epochs]  # fmt: skip
     return markdown(["epoch"] + setups, rows)
+
+
+def per_seed_table(results: list[dict], setting_columns: list[str]) -> str:
+    """Rows: setup × epoch; cells: each seed's evaluation success rate, in seed order,
+    and the seconds of that epoch (of the program the setup ran in)."""
+    groups = by_setup_and_epoch(results, setting_columns)
+    seeds = sorted({row["seed"] for row in results})
+    rows = [
+        [setup, epoch, *(_percent(r["eval_success_rate"]) for r in group)]
+        + [f"{group[0]['epoch_seconds']:.2f}"]
+        for (setup, epoch), group in groups.items()
+    ]
+    return markdown(["setup", "epoch"] + [f"seed {seed}" for seed in seeds] + ["s"], rows)
 
 
 def _mean(values: list[float] | None) -> str:
@@ -99,6 +122,8 @@ def main(args: Args) -> None:
     settings = varying_settings(summary)
     print(summary_table(summary, settings), end="\n\n")
     print(per_epoch_table(results, settings), end="\n\n")
+    if args.per_seed:
+        print(per_seed_table(results, settings), end="\n\n")
     timings_path = args.sweep_dir / "timings.json"
     if timings_path.exists():
         print(timings_table(json.loads(timings_path.read_text())))

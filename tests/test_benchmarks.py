@@ -37,7 +37,7 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
     # two setups (strategy varies, env does not) x two seeds x two epochs
     results = [
         {"run": 2 * s + seed, "strategy": strategy, "env": "reacher", "seed": seed,
-         "epoch": epoch, "eval_success_rate": success}
+         "epoch": epoch, "eval_success_rate": success, "epoch_seconds": 1.5 * epoch}
         for s, (strategy, rates) in enumerate([("future", [[0.5, 1.0], [0.7, 0.9]]),
                                                ("none", [[0.0, 0.1], [0.2, 0.3]])])
         for seed, per_epoch in enumerate(rates)
@@ -61,6 +61,12 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
     assert epochs_table.splitlines()[2:] == ["| 1 | 60.0% | 10.0% |", "| 2 | 95.0% | 20.0% |"]
     assert "| reacher sample | 4 | 12.35 | 2 | 1.50 | 3.00 |" in timings_table
     assert "| reacher insert ee kfinal 4 | 2 | 9.00 | 1 | 2.00 | 2.00 |" in timings_table
+
+    sweep_markdown(Args(tmp_path, per_seed=True))
+    per_seed = capsys.readouterr().out.strip().split("\n\n")[2]
+    assert per_seed.splitlines()[0] == "| setup | epoch | seed 0 | seed 1 | s |"
+    assert "| strategy=future | 2 | 100.0% | 90.0% | 3.00 |" in per_seed
+    assert "| strategy=none | 1 | 0.0% | 20.0% | 1.50 |" in per_seed
 
 
 def test_sweep_markdown_of_a_killed_sweep_still_shows_its_finished_epochs(tmp_path, capsys):
