@@ -2,7 +2,7 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: kablation, panda, panda-analytic, scaling, analytic, envstep, flags, train-flags,
-# kernels, brax-sac, breakdown, all.
+# precision, kernels, brax-sac, breakdown, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -80,6 +80,14 @@ case $step in
       XLA_FLAGS="$flags" run "train-flags-$name" 150 python benchmarks/train_throughput.py \
         --base.env reacher-analytic --runs 1 --epochs 3 --out "$out/train-flags-$name"
     done ;;
+  precision)  # issue 5: 512 closed-form runs with the default matmuls (TF32 on an H100)
+    # beside bf16 inputs with float32 accumulation; success_mean is the learning check
+    for variant in default BF16_BF16_F32; do
+      precision=""; [[ $variant != default ]] && precision="JAX_DEFAULT_MATMUL_PRECISION=$variant"
+      run "precision-$variant" 150 env $precision \
+        python benchmarks/train_throughput.py --base.env reacher-analytic --runs 512 \
+        --epochs 1 --out "$out/precision-$variant"
+    done ;;
   kernels)  # issue 5: kernels and loops per 16-env step
     run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
     run kernels-panda 120 python benchmarks/step_kernels.py --env panda-reach --out "$out/kernels-panda" ;;
@@ -96,7 +104,7 @@ case $step in
     run breakdown 300 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
   all)
     for each in kablation panda panda-analytic scaling analytic envstep flags train-flags \
-      kernels brax-sac breakdown; do
+      precision kernels brax-sac breakdown; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;
