@@ -80,13 +80,12 @@ case $step in
       XLA_FLAGS="$flags" run "train-flags-$name" 150 python benchmarks/train_throughput.py \
         --base.env reacher-analytic --runs 1 --epochs 3 --out "$out/train-flags-$name"
     done ;;
-  precision)  # issue 5: 512 closed-form runs with the default matmuls (TF32 on an H100)
-    # beside bf16 inputs with float32 accumulation; success_mean is the learning check
-    for variant in default BF16_BF16_F32; do
-      precision=""; [[ $variant != default ]] && precision="JAX_DEFAULT_MATMUL_PRECISION=$variant"
-      run "precision-$variant" 150 env $precision \
-        python benchmarks/train_throughput.py --base.env reacher-analytic --runs 512 \
-        --epochs 1 --out "$out/precision-$variant"
+  precision)  # issue 5: 512 closed-form runs with float32 hidden layers (TF32 matmuls on an
+    # H100) beside bfloat16 ones; success_mean after two epochs is the learning check
+    for dtype in float32 bfloat16; do
+      run "precision-$dtype" 150 python benchmarks/train_throughput.py \
+        --base.env reacher-analytic --base.hidden-dtype $dtype --runs 512 --epochs 1 \
+        --out "$out/precision-$dtype"
     done ;;
   kernels)  # issue 5: kernels and loops per 16-env step
     run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"

@@ -1,6 +1,6 @@
 """Run settings, split into what is compiled in and what is traced per run.
 
-Static (a new value compiles a new program): env, control, network sizes,
+Static (a new value compiles a new program): env, control, network sizes and dtype,
 buffer capacity, protocol sizes, relabel mode, learned alpha, and in `insert`
 mode the strategy and `k` (they set how many copies are stored).
 Traced (`HParams`, may differ between vmapped runs of one program): learning
@@ -23,6 +23,7 @@ from envs.panda import CONTROLS
 from mjxher import her
 
 RELABEL_MODES = ("sample", "insert")
+HIDDEN_DTYPES = ("float32", "bfloat16")
 
 
 class ConfigError(ValueError):
@@ -68,6 +69,9 @@ class TrainConfig:
     """Replay buffer capacity in transitions (relabelled copies count in insert mode)."""
     hidden_sizes: tuple[int, ...] = (256, 256, 256)
     """Hidden ReLU layer widths of the actor and of each critic."""
+    hidden_dtype: Literal["float32", "bfloat16"] = "float32"
+    """Dtype of the hidden layers' matmuls and activations: float32, or bfloat16 for half
+    their memory traffic. Parameters, output heads, losses and Adam stay float32."""
     learning_rate: float = 3e-4
     """Adam learning rate of actor, critics and alpha."""
     gamma: float = 0.99
@@ -101,9 +105,10 @@ class TrainConfig:
             choices = ", ".join(her.STRATEGIES)
             raise ConfigError(f"--strategy {self.strategy!r} is unknown; choose one of {choices}")
         for name, choices in (("reward", REWARD_TYPES), ("relabel", RELABEL_MODES),
-                              ("control", CONTROLS)):  # fmt: skip
+                              ("control", CONTROLS), ("hidden_dtype", HIDDEN_DTYPES)):  # fmt: skip
             if getattr(self, name) not in choices:
-                raise ConfigError(f"--{name} {getattr(self, name)!r} is unknown; choose one of "
+                raise ConfigError(f"--{name.replace('_', '-')} {getattr(self, name)!r} is unknown; "
+                                  f"choose one of "
                                   f"{', '.join(choices)}")  # fmt: skip
         if self.k < 0:
             raise ConfigError(f"--k must be >= 0, got {self.k}")

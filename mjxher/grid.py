@@ -1,7 +1,7 @@
 """A sweep's grid: which settings it may name, its runs, and which runs share a program.
 
 Traced settings (see `mjxher.config`) vary inside one program; a grid over a
-static setting (env, control, relabel mode; strategy and k in insert mode) runs
+static setting (env, control, relabel mode, hidden dtype; strategy and k in insert mode) runs
 one program per value.
 """
 
@@ -18,7 +18,7 @@ from mjxher.config import ConfigError, TrainConfig
 # Settings a grid may name, with their types; the first group is traced.
 TRACED = {"strategy": str, "k": int, "alpha": float, "learning_rate": float, "gamma": float,
           "tau": float, "threshold": float, "reward": str}  # fmt: skip
-STATIC = {"env": str, "relabel": str, "control": str}
+STATIC = {"env": str, "relabel": str, "control": str, "hidden_dtype": str}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,7 +29,8 @@ class SweepConfig:
     """The settings every run starts from."""
     grid: tuple[str, ...] = ()
     """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, reward,
-    env, relabel, control. Their cartesian product, times the seeds, is the set of runs."""
+    env, relabel, control, hidden_dtype. Their cartesian product, times the seeds, is the set
+    of runs."""
     seeds: int = 1
     """Seeds per setting: base seed, base seed + 1, ..."""
     devices: int | None = None
@@ -87,12 +88,12 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
     return runs
 
 
-PROGRAM_KEY = ("env", "relabel", "control", "strategy", "k")
+PROGRAM_KEY = ("env", "relabel", "control", "hidden_dtype", "strategy", "k")
 
 
 def static_key(run: TrainConfig) -> tuple:
     """Runs with equal keys share one compiled program."""
-    key = (run.env, run.relabel, run.control)
+    key = (run.env, run.relabel, run.control, run.hidden_dtype)
     return key + ((run.strategy, run.k) if run.relabel == "insert" else ())
 
 

@@ -17,12 +17,14 @@ class MLP(nn.Module):
     """Hidden ReLU layers of the given sizes."""
 
     hidden_sizes: Sequence[int]
+    dtype: jnp.dtype = jnp.float32
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for size in self.hidden_sizes:
-            x = nn.relu(nn.Dense(size)(x))
-        return x
+            x = nn.relu(nn.Dense(size, dtype=self.dtype)(x))
+        # The heads that follow compute in float32 from here (params float32).
+        return x.astype(jnp.float32)
 
 
 class Actor(nn.Module):
@@ -30,10 +32,11 @@ class Actor(nn.Module):
 
     action_size: int
     hidden_sizes: Sequence[int] = (256, 256, 256)
+    dtype: jnp.dtype = jnp.float32
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-        x = MLP(self.hidden_sizes)(obs)
+        x = MLP(self.hidden_sizes, self.dtype)(obs)
         mu = nn.Dense(self.action_size, name="mu")(x)
         sigma = nn.softplus(nn.Dense(self.action_size, name="sigma")(x))
         return mu, jnp.clip(sigma, SIGMA_MIN, SIGMA_MAX)
@@ -43,10 +46,11 @@ class Critic(nn.Module):
     """Q(s, a): state and action concatenated, then the MLP and one linear output."""
 
     hidden_sizes: Sequence[int] = (256, 256, 256)
+    dtype: jnp.dtype = jnp.float32
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
-        x = MLP(self.hidden_sizes)(jnp.concatenate([obs, action], axis=-1))
+        x = MLP(self.hidden_sizes, self.dtype)(jnp.concatenate([obs, action], axis=-1))
         return nn.Dense(1)(x)[..., 0]
 
 
@@ -54,6 +58,7 @@ class TwinCritic(nn.Module):
     """The two critics as one vmapped ensemble: one set of batched matmuls, not two."""
 
     hidden_sizes: Sequence[int] = (256, 256, 256)
+    dtype: jnp.dtype = jnp.float32
     num_critics: int = 2
 
     @nn.compact
@@ -66,4 +71,4 @@ class TwinCritic(nn.Module):
             out_axes=0,
             axis_size=self.num_critics,
         )
-        return ensemble(self.hidden_sizes)(obs, action)  # [num_critics, ...]
+        return ensemble(self.hidden_sizes, self.dtype)(obs, action)  # [num_critics, ...]

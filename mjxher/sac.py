@@ -47,17 +47,18 @@ class SAC:
     obs_size: int
     action_size: int
     hidden_sizes: tuple[int, ...] = (256, 256, 256)
+    hidden_dtype: str = "float32"
     learn_alpha: bool = False
     target_entropy: float | None = None
     normalize_observations: bool = True
 
     @property
     def actor(self) -> Actor:
-        return Actor(self.action_size, self.hidden_sizes)
+        return Actor(self.action_size, self.hidden_sizes, jnp.dtype(self.hidden_dtype))
 
     @property
     def critic(self) -> TwinCritic:
-        return TwinCritic(self.hidden_sizes)
+        return TwinCritic(self.hidden_sizes, jnp.dtype(self.hidden_dtype))
 
     def init(self, key: jax.Array, hp: HParams) -> SACState:
         actor_key, critic_key = jax.random.split(key)

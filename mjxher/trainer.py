@@ -42,6 +42,7 @@ class Trainer:
             obs_size=self.env.observation_size,
             action_size=self.env.action_size,
             hidden_sizes=tuple(config.hidden_sizes),
+            hidden_dtype=config.hidden_dtype,
             learn_alpha=config.learn_alpha,
             target_entropy=config.target_entropy,
             normalize_observations=config.normalize_observations,

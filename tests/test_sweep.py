@@ -45,6 +45,8 @@ def test_static_settings_split_programs():
     groups = group_runs(runs)
     # sample mode shares a program; insert mode needs one per strategy (copies differ)
     assert sorted(len(v) for v in groups.values()) == [1, 1, 2]
+    dtypes = group_runs(expand(SweepConfig(base=TINY, grid=("hidden_dtype=float32,bfloat16",))))
+    assert len(dtypes) == 2
 
 
 @pytest.mark.parametrize(
@@ -52,7 +54,8 @@ def test_static_settings_split_programs():
     [(("k=1,x",), "are not ints"), (("depth=3",), "cannot sweep 'depth'"),
      (("k",), "name=v1,v2"), (("k=-1,2",), "--k must be >= 0"),
      (("reward=sparse,shaped",), "--reward 'shaped' is unknown"),
-     (("relabel=insert,later",), "--relabel 'later' is unknown")],
+     (("relabel=insert,later",), "--relabel 'later' is unknown"),
+     (("hidden_dtype=float16",), "--hidden-dtype 'float16' is unknown")],
 )  # fmt: skip
 def test_bad_grids_are_refused(grid, message):
     with pytest.raises(ConfigError, match=message):

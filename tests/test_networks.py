@@ -1,0 +1,44 @@
+"""The networks' hidden dtype: bfloat16 computes the hidden layers, float32 the rest."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+from mjxher.networks import Actor, TwinCritic
+
+
+def test_bfloat16_hidden_layers_keep_float32_params_and_outputs_close_to_float32():
+    obs = jax.random.normal(jax.random.PRNGKey(0), (64, 10))
+    action = jax.random.uniform(jax.random.PRNGKey(1), (64, 2), minval=-1, maxval=1)
+    actor_params = Actor(2).init(jax.random.PRNGKey(2), obs)
+    critic_params = TwinCritic().init(jax.random.PRNGKey(3), obs, action)
+    for params in (actor_params, critic_params):
+        assert {leaf.dtype for leaf in jax.tree.leaves(params)} == {jnp.dtype(jnp.float32)}
+
+    # The same parameters through both dtypes: the heads' outputs stay float32, and
+    # bfloat16's 8-bit mantissa moves them by a few parts in a thousand, not more.
+    mu, sigma = Actor(2).apply(actor_params, obs)
+    mu_bf16, sigma_bf16 = Actor(2, dtype=jnp.bfloat16).apply(actor_params, obs)
+    q = TwinCritic().apply(critic_params, obs, action)
+    q_bf16 = TwinCritic(dtype=jnp.bfloat16).apply(critic_params, obs, action)
+    for full, half in ((mu, mu_bf16), (sigma, sigma_bf16), (q, q_bf16)):
+        assert half.dtype == jnp.float32 and half.shape == full.shape
+        scale = float(jnp.abs(full).max())
+        np.testing.assert_allclose(half, full, atol=0.02 * scale)
+        assert not np.array_equal(half, full)  # bfloat16 did compute the hidden layers
+
+
+def test_bfloat16_gradients_are_float32_and_match_float32_in_direction():
+    obs = jax.random.normal(jax.random.PRNGKey(0), (256, 10))
+    action = jax.random.uniform(jax.random.PRNGKey(1), (256, 2), minval=-1, maxval=1)
+    params = TwinCritic().init(jax.random.PRNGKey(3), obs, action)
+
+    def grads(dtype):
+        loss = lambda p: jnp.mean(TwinCritic(dtype=dtype).apply(p, obs, action) ** 2)  # noqa: E731
+        return ravel_pytree(jax.grad(loss)(params))[0]
+
+    full, half = grads(jnp.float32), grads(jnp.bfloat16)
+    assert half.dtype == jnp.float32
+    cosine = jnp.dot(full, half) / (jnp.linalg.norm(full) * jnp.linalg.norm(half))
+    assert cosine > 0.99
