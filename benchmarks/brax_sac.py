@@ -91,13 +91,11 @@ def measure(num_envs: int, args: Args) -> dict:
 def main(args: Args) -> None:
     ensure_device_put_replicated()
     rows = []
-    for num_envs in args.num_envs:
-        row = measure(num_envs, args)
-        print(row, flush=True)
-        rows.append(row)
     columns = ["num_envs", "env_steps_per_s", "updates_per_s", "total_s_incl_compile"]
     meta = {**provenance(), **dataclasses.asdict(args), "out": str(args.out)}
-    write_results(args.out, rows, columns, meta)
+    for num_envs in args.num_envs:
+        rows.append(measure(num_envs, args))
+        write_results(args.out, rows, columns, meta)  # after each size: a stopped run keeps them
 
 
 if __name__ == "__main__":

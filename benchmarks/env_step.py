@@ -71,13 +71,12 @@ def main(args: Args) -> None:
     envs = [(args.env, make_env(args.env))]
     if args.brax_peer:
         envs.append(("brax-reacher", brax_reacher()))
+    columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
     for name, env in envs:
         for batch in args.batch_sizes:
-            row = measure(env, name, batch, args.steps)
-            print(row, flush=True)
-            rows.append(row)
-    columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
-    write_results(args.out, rows, columns, {**provenance(), "steps": args.steps})
+            rows.append(measure(env, name, batch, args.steps))
+            # after each size: a stopped run keeps its rows
+            write_results(args.out, rows, columns, {**provenance(), "steps": args.steps})
 
 
 if __name__ == "__main__":

@@ -90,13 +90,14 @@ case $step in
   kernels)  # issue 5: kernels and loops per 16-env step
     run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
     run kernels-panda 120 python benchmarks/step_kernels.py --env panda-reach --out "$out/kernels-panda" ;;
-  brax-sac)  # issue 5: brax's SAC trainer on brax's reacher, then one run of ours on
-    # both Reachers, in the same call (docs/BENCHMARKS.md has the CPU's figures)
-    run brax-sac 300 python benchmarks/brax_sac.py --num-envs 16 128 1024 --out "$out/brax-sac"
-    run ours-reacher 120 python benchmarks/train_throughput.py --runs 1 --epochs 1 \
+  brax-sac)  # issue 5: one run of ours on both Reachers, then brax's SAC trainer on brax's
+    # reacher, in the same call (docs/BENCHMARKS.md has the CPU's figures)
+    # On an H200 the MJX run compiled in 109 s; brax's took 122 and 97 s for 16 and 128 envs.
+    run ours-reacher 170 python benchmarks/train_throughput.py --runs 1 --epochs 1 \
       --out "$out/ours-reacher"
     run ours-reacher-analytic 60 python benchmarks/train_throughput.py \
-      --base.env reacher-analytic --runs 1 --epochs 1 --out "$out/ours-reacher-analytic" ;;
+      --base.env reacher-analytic --runs 1 --epochs 1 --out "$out/ours-reacher-analytic"
+    run brax-sac 330 python benchmarks/brax_sac.py --num-envs 16 128 1024 --out "$out/brax-sac" ;;
   breakdown)  # issue 5: where a report epoch goes, on the closed-form Reacher, then MJX's
     run breakdown-analytic 150 python benchmarks/epoch_breakdown.py \
       --config.env reacher-analytic --out "$out/breakdown-analytic"

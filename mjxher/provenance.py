@@ -5,21 +5,30 @@ from __future__ import annotations
 import datetime
 import os
 import subprocess
+from pathlib import Path
 
 import jax
 
+ROOT = Path(__file__).resolve().parents[1]
 
-def commit() -> str:
-    """HEAD's short hash; MJXHER_COMMIT where the tree travelled without its history."""
+
+def commit(root: Path = ROOT) -> str:
+    """HEAD's short hash, with "-dirty" when tracked files differ from it; MJXHER_COMMIT
+    where the tree travelled without its history."""
     if os.environ.get("MJXHER_COMMIT"):
         return os.environ["MJXHER_COMMIT"]
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        )
-        return out.stdout.strip()
+        head = _git(root, "rev-parse", "--short", "HEAD")
+        changed = _git(root, "status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+    # A figure from uncommitted code must not pass for HEAD's.
+    return f"{head}-dirty" if changed else head
+
+
+def _git(root: Path, *args: str) -> str:
+    out = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True)
+    return out.stdout.strip()
 
 
 def provenance() -> dict:
