@@ -107,9 +107,10 @@ class TrainConfig:
         for name, choices in (("reward", REWARD_TYPES), ("relabel", RELABEL_MODES),
                               ("control", CONTROLS), ("hidden_dtype", HIDDEN_DTYPES)):  # fmt: skip
             if getattr(self, name) not in choices:
-                raise ConfigError(f"--{name.replace('_', '-')} {getattr(self, name)!r} is unknown; "
-                                  f"choose one of "
-                                  f"{', '.join(choices)}")  # fmt: skip
+                flag, value = name.replace("_", "-"), getattr(self, name)
+                raise ConfigError(
+                    f"--{flag} {value!r} is unknown; choose one of {', '.join(choices)}"
+                )
         if self.k < 0:
             raise ConfigError(f"--k must be >= 0, got {self.k}")
         if self.threshold is not None and not self.threshold > 0:

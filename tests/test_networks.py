@@ -1,11 +1,15 @@
 """The networks' hidden dtype: bfloat16 computes the hidden layers, float32 the rest."""
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
+from mjxher import TrainConfig
 from mjxher.networks import Actor, TwinCritic
+from mjxher.run import train
 
 
 def test_bfloat16_hidden_layers_keep_float32_params_and_outputs_close_to_float32():
@@ -17,7 +21,7 @@ def test_bfloat16_hidden_layers_keep_float32_params_and_outputs_close_to_float32
         assert {leaf.dtype for leaf in jax.tree.leaves(params)} == {jnp.dtype(jnp.float32)}
 
     # The same parameters through both dtypes: the heads' outputs stay float32, and
-    # bfloat16's 8-bit mantissa moves them by a few parts in a thousand, not more.
+    # bfloat16's 8-bit significand moves them by a few parts in a thousand, not more.
     mu, sigma = Actor(2).apply(actor_params, obs)
     mu_bf16, sigma_bf16 = Actor(2, dtype=jnp.bfloat16).apply(actor_params, obs)
     q = TwinCritic().apply(critic_params, obs, action)
@@ -42,3 +46,16 @@ def test_bfloat16_gradients_are_float32_and_match_float32_in_direction():
     assert half.dtype == jnp.float32
     cosine = jnp.dot(full, half) / (jnp.linalg.norm(full) * jnp.linalg.norm(half))
     assert cosine > 0.99
+
+
+def test_a_bfloat16_run_trains_through_the_whole_trainer(tmp_path):
+    config = TrainConfig(
+        env="reacher-analytic", hidden_dtype="bfloat16", epochs=1, cycles=2, episodes=4,
+        steps=10, updates=4, batch_size=32, eval_episodes=8, buffer_capacity=2_000,
+        hidden_sizes=(32, 32), checkpoint=False, out_dir=tmp_path, run_name="bf16",
+    )  # fmt: skip
+    summary = train(config, print_fn=lambda *_: None, tensorboard=False)
+    metrics = [json.loads(line) for line in (tmp_path / "bf16" / "metrics.jsonl").open()]
+    assert len(metrics) == 1 and summary
+    for name in ("critic_loss", "actor_loss", "q_mean", "entropy"):
+        assert np.isfinite(metrics[0][name]), name
