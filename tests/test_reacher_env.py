@@ -55,14 +55,18 @@ def test_observations_float32_stay_close(env_name):
     assert errors["obs"] < 2e-3 and errors["fingertip"] < 1e-4
 
 
-def mujoco_c_errors(frame_skip: int, iterations: int, ls_iterations: int):
+def mujoco_c_errors(frame_skip: int, iterations: int | None, ls_iterations: int | None):
     """Our MJCF stepped by MuJoCo's C library from the reference starts and actions:
-    each episode's max observation error and max dense-reward error."""
+    each episode's max observation error and max dense-reward error. None keeps the
+    MJCF's own solver setting."""
     import mujoco
 
     ref = np.load(REFERENCE)
     model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
-    model.opt.iterations, model.opt.ls_iterations = iterations, ls_iterations
+    if iterations is not None:
+        model.opt.iterations = iterations
+    if ls_iterations is not None:
+        model.opt.ls_iterations = ls_iterations
     data = mujoco.MjData(model)
     fingertip = model.body("fingertip").id
     obs_errors, reward_errors = [], []
@@ -87,7 +91,7 @@ def mujoco_c_errors(frame_skip: int, iterations: int, ls_iterations: int):
 
 @pytest.mark.parametrize(
     "solver, iterations, tolerance",
-    [("ours", (2, 1), 1e-6), ("mujoco-default", (100, 50), 1e-12)],
+    [("mjcf", (None, None), 1e-6), ("mujoco-default", (100, 50), 1e-12)],
 )
 def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(
     reacher, solver, iterations, tolerance
@@ -95,7 +99,7 @@ def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(
     """Our MJCF stepped by MuJoCo's C library: the model itself, apart from MJX.
 
     With MuJoCo's default solver settings (those of the reference) it matches to
-    rounding; with ours, to the solver's tolerance. Also pins what the reference's
+    rounding; with the MJCF's own, to the solver's tolerance. Also pins what the reference's
     dense reward is: -|fingertip - target| - |a|^2 with the fingertip after the step.
     """
     obs_errors, reward_errors = mujoco_c_errors(reacher.frame_skip, *iterations)

@@ -10,14 +10,15 @@
   - contacts are disabled: no geom pair in Gymnasium's model can collide
     (every arm geom has contype 0), so MJX need not run collision detection.
   Joint1's limit (-3, 3) is kept: the reference trajectories drive into it.
-  Solver: one scalar limit constraint converges in 2 Newton iterations with one
-  line-search step (the parity test checks this against the reference data);
-  MuJoCo's defaults (100 and 50) only add loop iterations, which on a GPU cost
-  a host round trip each.
+  Solver: one scalar limit constraint converges in 2 Newton iterations; MuJoCo
+  C 4.1's line search needs 3 steps for it (4.0's needed 1), and the tests check
+  both against the reference data. MuJoCo's defaults (100 and 50) only add loop
+  iterations, which on a GPU cost a host round trip each. The MJX env lowers the
+  line search to the 1 step that MJX needs (envs/reacher.py).
 -->
 <mujoco model="mjxher_reacher">
   <compiler angle="radian" inertiafromgeom="true"/>
-  <option gravity="0 0 -9.81" integrator="RK4" timestep="0.01" iterations="2" ls_iterations="1">
+  <option gravity="0 0 -9.81" integrator="RK4" timestep="0.01" iterations="2" ls_iterations="3">
     <flag contact="disable"/>
   </option>
   <default>
