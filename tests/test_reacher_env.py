@@ -165,3 +165,12 @@ def test_unknown_env_and_reward_are_refused():
         make_env("hopper")
     with pytest.raises(ValueError, match="reward_type"):
         make_env("reacher", reward_type="shaped")
+
+
+def test_mjx_runs_one_line_search_step_where_the_mjcf_keeps_three(reacher):
+    """Each MJX line-search step is a conditional, a host round trip on a GPU: the env
+    lowers the MJCF's 3 (what MuJoCo C 4.1 needs) to the 1 that MJX needs."""
+    import mujoco
+
+    assert mujoco.MjModel.from_xml_path(str(MODEL_PATH)).opt.ls_iterations == 3
+    assert int(reacher.model.opt.ls_iterations) == reacher.mjx_ls_iterations == 1
