@@ -72,11 +72,11 @@ def main(args: Args) -> None:
     if args.brax_peer:
         envs.append(("brax-reacher", brax_reacher()))
     columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
+    meta = {**provenance(), "steps": args.steps}
     for name, env in envs:
         for batch in args.batch_sizes:
             rows.append(measure(env, name, batch, args.steps))
-            # after each size: a stopped run keeps its rows
-            write_results(args.out, rows, columns, {**provenance(), "steps": args.steps})
+            write_results(args.out, rows, columns, meta)  # after each size: none lost if stopped
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Literal
+from typing import Literal, get_args
 
 import flax.struct
 import jax.numpy as jnp
@@ -23,7 +23,8 @@ from envs.panda import CONTROLS
 from mjxher import her
 
 RELABEL_MODES = ("sample", "insert")
-HIDDEN_DTYPES = ("float32", "bfloat16")
+HiddenDtype = Literal["float32", "bfloat16"]
+HIDDEN_DTYPES = get_args(HiddenDtype)
 
 
 class ConfigError(ValueError):
@@ -69,7 +70,7 @@ class TrainConfig:
     """Replay buffer capacity in transitions (relabelled copies count in insert mode)."""
     hidden_sizes: tuple[int, ...] = (256, 256, 256)
     """Hidden ReLU layer widths of the actor and of each critic."""
-    hidden_dtype: Literal["float32", "bfloat16"] = "float32"
+    hidden_dtype: HiddenDtype = "float32"
     """Dtype of the hidden layers' matmuls and activations: float32, or bfloat16 for half
     their memory traffic. Parameters, output heads, losses and Adam stay float32."""
     learning_rate: float = 3e-4
