@@ -4,8 +4,9 @@ python benchmarks/epoch_breakdown.py --out results/epoch_breakdown
 
 Each stage of one report epoch is compiled and timed on its own, for one run, from
 the state after a real warm-up epoch (so the buffer holds data). Their sum is set
-beside the fused epoch. The update's FLOPs come from XLA's cost analysis of the
-compiled update, so achieved FLOP/s = 40 × FLOPs / seconds of a 40-update scan.
+beside the fused epoch. The update's FLOPs and bytes accessed come from XLA's cost
+analysis of the compiled update, so achieved FLOP/s = 40 × FLOPs / seconds of a
+40-update scan.
 """
 
 from __future__ import annotations
@@ -109,22 +110,26 @@ def main(args: Args) -> None:
     )  # fmt: skip
     compiled = jax.jit(sac_updates_only).lower(state, batch).compile()
     seconds = time_compiled(compiled, state, batch)
-    # XLA's cost analysis counts a loop body once, so take one update's FLOPs apart.
+    # XLA's cost analysis counts a loop body once, so take one update's cost apart.
     single = jax.jit(lambda s, b, k: trainer.sac.update(s, b, k, hp)[0])
-    flops = _flops(single.lower(state.sac, batch, state.key).compile())
+    cost = _cost(single.lower(state.sac, batch, state.key).compile())
+    flops, moved = (cost.get(name) for name in ("flops", "bytes accessed"))
     flops = flops * cfg.updates if flops else None
     tflop_per_s = flops / seconds / 1e12 if flops else None
     rows.append({"stage": f"{cfg.updates} SAC updates (fixed batch)", "seconds": seconds,
-                 "flops": flops, "tflop_per_s": tflop_per_s})  # fmt: skip
-    columns = ["stage", "seconds", "share_of_stage_sum", "compile_s", "flops", "tflop_per_s"]
+                 "flops": flops, "tflop_per_s": tflop_per_s,
+                 "bytes_accessed": moved * cfg.updates if moved else None})  # fmt: skip
+    columns = ["stage", "seconds", "share_of_stage_sum", "compile_s", "flops", "tflop_per_s",
+               "bytes_accessed"]  # fmt: skip
     write_results(args.out, rows, columns, {**provenance(), "config": str(cfg)})
 
 
-def _flops(compiled) -> float | None:
+def _cost(compiled) -> dict:
+    """XLA's cost analysis of a compiled function: flops, bytes accessed, ..."""
     analysis = compiled.cost_analysis()
     if isinstance(analysis, list):  # older jax: one dict per computation
         analysis = analysis[0] if analysis else {}
-    return (analysis or {}).get("flops")
+    return analysis or {}
 
 
 if __name__ == "__main__":
