@@ -119,6 +119,22 @@ def test_one_newton_iteration_is_not_enough(reacher, ls_iterations):
     assert diverged >= len(obs_errors) // 4 and obs_errors.max() > 1.0
 
 
+@pytest.mark.parametrize("ls_iterations", [1, 2])
+def test_mujoco_4_1_needs_three_line_search_steps(reacher, ls_iterations):
+    """Why the MJCF says ls_iterations="3": from MuJoCo 4.1 on, C's line search with 1
+    or 2 steps (at the MJCF's 2 iterations) leaves the reference on the joint-limit
+    episodes. MuJoCo 4.0 matched with 1."""
+    import mujoco
+
+    if tuple(int(part) for part in mujoco.__version__.split(".")[:2]) < (4, 1):
+        pytest.skip(f"MuJoCo {mujoco.__version__} predates 4.1's line search")
+    obs_errors, _ = mujoco_c_errors(reacher.frame_skip, None, ls_iterations)
+    diverged = int((obs_errors > 1e-3).sum())
+    print(f"{ls_iterations} line-search steps: {diverged} of {len(obs_errors)} episodes off "
+          f"by > 1e-3, max error {obs_errors.max():.2f}")  # fmt: skip
+    assert diverged >= len(obs_errors) // 4 and obs_errors.max() > 1.0
+
+
 def test_reset_draws_targets_uniformly_on_the_disc(reacher):
     states = jax.jit(jax.vmap(reacher.reset))(jax.random.split(jax.random.PRNGKey(0), 20_000))
     target = np.asarray(reacher.desired_goal(states.obs))
