@@ -31,6 +31,11 @@ def _git(root: Path, *args: str) -> str:
     return out.stdout.strip()
 
 
+# Read once, when the code is imported: a long run names the commit of the code it
+# runs, even if the tree changes before it writes its results.
+RUNNING_COMMIT = commit()
+
+
 def provenance() -> dict:
     device = jax.devices()[0]
     return {
@@ -38,6 +43,6 @@ def provenance() -> dict:
         "device": device.device_kind,
         "device_count": jax.device_count(),
         "jax": jax.__version__,
-        "commit": commit(),
+        "commit": RUNNING_COMMIT,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
