@@ -2,7 +2,7 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: kablation, panda, panda-analytic, scaling, analytic, envstep, flags, train-flags,
-# precision, mjx-epoch, kernels, brax-sac, breakdown, all.
+# precision, mjx-epoch, kernels, brax-sac, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -111,6 +111,15 @@ case $step in
     run ours-reacher-analytic 60 python benchmarks/train_throughput.py \
       --base.env reacher-analytic --runs 1 --epochs 1 --out "$out/ours-reacher-analytic"
     run brax-sac 330 python benchmarks/brax_sac.py --num-envs 16 128 1024 --out "$out/brax-sac" ;;
+  targets)  # issue 5's targets on the closed-form Reacher at one commit, in one call: one
+    # report run, the env step beside brax's reacher at every size, 512 bfloat16 runs
+    run target-report 80 python train.py report --env reacher-analytic --no-checkpoint \
+      --out-dir "$out" --run-name target-report
+    run target-envstep 100 python benchmarks/env_step.py --env reacher-analytic --brax-peer \
+      --batch-sizes 16 1024 8192 65536 262144 --out "$out/target-envstep"
+    run target-512-bfloat16 80 python benchmarks/train_throughput.py \
+      --base.env reacher-analytic --base.hidden-dtype bfloat16 --runs 512 --epochs 1 \
+      --out "$out/target-512-bfloat16" ;;
   breakdown)  # issue 5: where a report epoch goes, on the closed-form Reacher, then MJX's
     run breakdown-analytic 150 python benchmarks/epoch_breakdown.py \
       --config.env reacher-analytic --out "$out/breakdown-analytic"
