@@ -1,7 +1,10 @@
-"""The benchmarks' own logic: what the kernel count reads from optimized HLO, and the
-tables that sweep_markdown.py makes of a sweep's files."""
+"""The benchmarks' own logic: what the kernel count reads from optimized HLO, the
+tables that sweep_markdown.py makes of a sweep's files, and reproduce.sh's steps."""
 
 import json
+import re
+import subprocess
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -83,3 +86,34 @@ def test_sweep_markdown_of_a_killed_sweep_still_shows_its_finished_epochs(tmp_pa
 def test_sweep_markdown_of_a_directory_without_results_says_so(tmp_path):
     with pytest.raises(SystemExit, match="no epoch of this sweep has finished"):
         sweep_markdown(Args(tmp_path))
+
+
+REPRODUCE = Path(__file__).parent.parent / "benchmarks" / "reproduce.sh"
+
+
+def _reproduce_steps() -> tuple[list[str], list[str], list[str]]:
+    """reproduce.sh's steps as its header names them, as its `case` has them, and as
+    its `all` runs them."""
+    text = REPRODUCE.read_text()
+    header = re.search(r"^# Steps: (.*?)\.$", text, re.S | re.M).group(1)
+    named = [step.strip() for step in header.replace("#", "").split(",")]
+    cases = re.findall(r"^  ([a-z-]+)\)", text, re.M)
+    run_by_all = re.search(r"for each in (.*?); do", text, re.S).group(1)
+    return named, cases, run_by_all.replace("\\", " ").split()
+
+
+def test_reproduce_names_runs_and_documents_every_step():
+    named, cases, run_by_all = _reproduce_steps()
+    assert named == cases
+    assert run_by_all == [step for step in cases if step != "all"]
+    docs = (Path(__file__).parent.parent / "docs" / "BENCHMARKS.md").read_text()
+    listed = re.search(r"\(steps: (.*?)\)", docs, re.S).group(1)
+    assert [step.strip() for step in listed.split(",")] == cases
+
+
+def test_reproduce_refuses_an_unknown_step(tmp_path):
+    done = subprocess.run(
+        ["bash", str(REPRODUCE), "no-such-step", str(tmp_path)], capture_output=True, text=True
+    )
+    assert done.returncode == 2
+    assert "unknown step no-such-step" in done.stderr
