@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import abc
+from typing import Literal, get_args
 
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env
 
-REWARD_TYPES = ("sparse", "dense")
+RewardType = Literal["sparse", "dense"]
+REWARD_TYPES = get_args(RewardType)
 
 
 class GoalEnv(Env, abc.ABC):

@@ -18,11 +18,11 @@ import flax.struct
 import jax.numpy as jnp
 
 from envs import ENV_NAMES, env_class, make_env
-from envs.base import REWARD_TYPES
-from envs.panda import CONTROLS
+from envs.base import REWARD_TYPES, RewardType
+from envs.panda import CONTROLS, Control
 from mjxher import her
+from mjxher.her import RELABEL_MODES, RelabelMode
 
-RELABEL_MODES = ("sample", "insert")
 HiddenDtype = Literal["float32", "bfloat16"]
 HIDDEN_DTYPES = get_args(HiddenDtype)
 
@@ -39,18 +39,18 @@ class TrainConfig:
     """Task: reacher (Gymnasium Reacher-v5 as MJX), reacher-analytic (the same model and
     physics in closed form, far fewer kernels per step), panda-reach (MJX), or
     panda-reach-analytic (the same Panda, MuJoCo's equations in plain JAX)."""
-    reward: Literal["sparse", "dense"] = "sparse"
+    reward: RewardType = "sparse"
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
     threshold: float | None = None
     """Success threshold delta in metres (default: the env's, 0.015 reacher, 0.05 panda)."""
-    control: Literal["ee", "joints"] = "ee"
+    control: Control = "ee"
     """Panda control: ee (action x 0.05 m moves the end effector, IK on the device) or joints
     (action x 0.05 rad moves the joint targets). The Reacher's actions are always torques."""
     strategy: str = "future"
     """Goal strategy: none, final, kfinal, future, episode or random."""
     k: int = 4
     """Hindsight goals per real transition (relabel probability 1 - 1/(1+k) at sample time)."""
-    relabel: Literal["sample", "insert"] = "sample"
+    relabel: RelabelMode = "sample"
     """When to relabel: when sampling (HER paper) or when storing k copies (the report)."""
     epochs: int = 40
     """Epochs; after each, the success rate is measured."""

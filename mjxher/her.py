@@ -30,12 +30,15 @@ Relabel modes.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import jax
 import jax.numpy as jnp
 
 STRATEGIES = ("none", "final", "kfinal", "future", "episode", "random")
 NONE, FINAL, KFINAL, FUTURE, EPISODE, RANDOM = range(len(STRATEGIES))
-RELABEL_MODES = ("sample", "insert")
+RelabelMode = Literal["sample", "insert"]
+RELABEL_MODES = get_args(RelabelMode)
 
 
 def strategy_id(name: str) -> int:
