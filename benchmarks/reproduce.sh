@@ -116,14 +116,16 @@ case $step in
       --config.env reacher-analytic --out "$out/breakdown-analytic"
     run breakdown 300 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
   targets)  # issue 5's targets on the closed-form Reacher at one commit, in one call: one
-    # report run, the env step beside brax's reacher at every size, 512 bfloat16 runs
+    # report run, the env step beside brax's reacher at every size, 512 bfloat16 runs;
+    # then each target's verdict from those files
     run target-report 80 python train.py report --env reacher-analytic --no-checkpoint \
       --out-dir "$out" --run-name target-report
     run target-envstep 100 python benchmarks/env_step.py --env reacher-analytic --brax-peer \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/target-envstep"
     run target-512-bfloat16 80 python benchmarks/train_throughput.py \
       --base.env reacher-analytic --base.hidden-dtype bfloat16 --runs 512 --epochs 1 \
-      --out "$out/target-512-bfloat16" ;;
+      --out "$out/target-512-bfloat16"
+    python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
     for each in kablation panda panda-analytic scaling analytic envstep flags train-flags \
       precision mjx-epoch kernels brax-sac breakdown targets; do

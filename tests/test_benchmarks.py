@@ -1,5 +1,6 @@
 """The benchmarks' own logic: what the kernel count reads from optimized HLO, the
-tables that sweep_markdown.py makes of a sweep's files, and reproduce.sh's steps."""
+tables that sweep_markdown.py makes of a sweep's files, the verdicts of targets.py and
+reproduce.sh's steps."""
 
 import json
 import re
@@ -13,6 +14,8 @@ import pytest
 from benchmarks.step_kernels import WHILE_OPCODE, count_kernels, loop_tree, summarize
 from benchmarks.sweep_markdown import Args
 from benchmarks.sweep_markdown import main as sweep_markdown
+from benchmarks.targets import Args as TargetsArgs
+from benchmarks.targets import main as targets_main
 from mjxher.sweep_tables import write_csv
 
 
@@ -117,3 +120,43 @@ def test_reproduce_refuses_an_unknown_step(tmp_path):
     )
     assert done.returncode == 2
     assert "unknown step no-such-step" in done.stderr
+
+
+def _write_target_files(out: Path, epochs: int, peer_ms: float) -> None:
+    """What `reproduce.sh targets` writes, with 0.5 s epochs and a 0.02 ms step of ours."""
+    (out / "target-report").mkdir(parents=True)
+    write_csv(
+        out / "target-report" / "metrics.csv",
+        [
+            {"epoch": e, "epoch_seconds": 0.5, "eval_success_rate": 1.0}
+            for e in range(1, epochs + 1)
+        ],  # fmt: skip
+    )
+    meta = {"device": "GPU X", "jax": "0.0", "commit": "abc1234"}
+    rows = [{"env": env, "batch": batch, "ms_per_batched_step": ms, "steps_per_s": batch / ms * 1e3}
+            for env, ms in (("reacher-analytic", 0.02), ("brax-reacher", peer_ms))
+            for batch in (16, 8192, 262144)]  # fmt: skip
+    (out / "target-envstep.json").write_text(json.dumps({"meta": meta, "rows": rows}))
+
+
+def test_targets_reads_each_verdict_from_the_files(tmp_path, capsys):
+    _write_target_files(tmp_path, epochs=40, peer_ms=0.01)  # the peer twice as fast
+    targets_main(TargetsArgs(tmp_path))
+    out = capsys.readouterr().out
+    assert "GPU X, jax 0.0, commit abc1234" in out
+    report = "20.0 s of training for 40 epochs, compile not kept, 100.0% final success"
+    assert f"| {report} | met |" in out
+    assert "at most 0.02 ms over batches [16, 8192] | met |" in out
+    peer = "0.5 to 0.5 times brax-reacher's steps/s over batches [16, 8192, 262144]"
+    assert f"| {peer} | not met |" in out
+    assert "13,107,200,000 steps/s at 262,144 envs | met |" in out
+    # the sweep step was cut off: no file, so no verdict
+    assert "target-512-bfloat16.json | not measured |" in out
+
+
+def test_targets_gives_no_verdict_for_a_report_run_stopped_early(tmp_path, capsys):
+    _write_target_files(tmp_path, epochs=39, peer_ms=2.0)
+    targets_main(TargetsArgs(tmp_path))
+    out = capsys.readouterr().out
+    assert "for 39 epochs, compile not kept, 100.0% final success | not measured |" in out
+    assert "100 to 100 times brax-reacher's steps/s" in out
