@@ -1,12 +1,13 @@
-"""Where an epoch's time goes: rollout, store (insert-time relabelling), updates, evaluation.
+"""Where an epoch's time goes: rollout, store, relabelling, updates, evaluation.
 
 python benchmarks/epoch_breakdown.py --out results/epoch_breakdown
 
 Each stage of one report epoch is compiled and timed on its own, for one run, from
 the state after a real warm-up epoch (so the buffer holds data). Their sum is set
-beside the fused epoch. The update's FLOPs and bytes accessed come from XLA's cost
-analysis of the compiled update, so achieved FLOP/s = 40 × FLOPs / seconds of a
-40-update scan.
+beside the fused epoch. Sampling with its hindsight relabelling is also timed alone, as
+the part of "sample+update" that is not the SAC update (not added to the sum). The
+update's FLOPs and bytes accessed come from XLA's cost analysis of the compiled update,
+so achieved FLOP/s = 40 × FLOPs / seconds of a 40-update scan.
 """
 
 from __future__ import annotations
@@ -35,8 +36,12 @@ class Args:
     """Output path stem (.json and .md are written)."""
 
 
+SAMPLE_ALONE = "sample alone (with relabelling; part of sample+update)"
+
+
 def stage_functions(trainer: Trainer, hp):
-    """Each stage repeated as often as one epoch runs it, as a pure function of the state."""
+    """Each stage repeated as often as one epoch runs it, as a pure function of the state;
+    then the parts of a stage timed alone, and the updates on a fixed batch."""
     cfg, env = trainer.config, trainer.env
     keys = lambda key, n: jax.random.split(key, n)  # noqa: E731
 
@@ -70,6 +75,17 @@ def stage_functions(trainer: Trainer, hp):
 
         return jax.lax.scan(one, state.sac, keys(state.key, cfg.cycles * cfg.updates))[0]
 
+    def samples(state):
+        def one(total, key):
+            batch = sample_transitions(
+                env, trainer.buffer, state.buffer, key, cfg.batch_size,
+                hp.strategy, hp.k, hp.threshold, hp.dense,
+            )  # fmt: skip
+            # a sum of every field, so that XLA keeps the whole sample
+            return total + sum(x.astype(jnp.float32).sum() for x in jax.tree.leaves(batch)), None
+
+        return jax.lax.scan(one, jnp.zeros(()), keys(state.key, cfg.cycles * cfg.updates))[0]
+
     def sac_updates_only(state, batch):
         def one(sac_state, key):
             return trainer.sac.update(sac_state, batch, key, hp)[0], None
@@ -79,8 +95,9 @@ def stage_functions(trainer: Trainer, hp):
     def evaluation(state):
         return trainer.evaluate(state.sac, state.key, hp)
 
-    return {"rollout": rollouts, "store": stores, "sample+update": updates,
-            "evaluation": evaluation}, sac_updates_only  # fmt: skip
+    stages = {"rollout": rollouts, "store": stores, "sample+update": updates,
+              "evaluation": evaluation}  # fmt: skip
+    return stages, {SAMPLE_ALONE: samples}, sac_updates_only
 
 
 def main(args: Args) -> None:
@@ -93,14 +110,14 @@ def main(args: Args) -> None:
     state, _ = epoch(state, hp)  # warm-up: the buffer now holds one epoch of episodes
     rows[0]["seconds"] = time_compiled(epoch, state, hp, repeats=3)
 
-    stages, sac_updates_only = stage_functions(trainer, hp)
-    for name, fn in stages.items():
+    stages, parts, sac_updates_only = stage_functions(trainer, hp)
+    for name, fn in {**stages, **parts}.items():
         start = time.perf_counter()
         compiled = jax.jit(fn).lower(state).compile()
         rows.append({"stage": name, "compile_s": time.perf_counter() - start,
                      "seconds": time_compiled(compiled, state, repeats=3)})  # fmt: skip
         print(rows[-1], flush=True)
-    total = sum(row["seconds"] for row in rows[1:])
+    total = sum(row["seconds"] for row in rows if row["stage"] in stages)
     for row in rows:
         row["share_of_stage_sum"] = row["seconds"] / total
 
