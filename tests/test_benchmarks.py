@@ -1,6 +1,6 @@
 """The benchmarks' own logic: what the kernel count reads from optimized HLO, the
-tables that sweep_markdown.py makes of a sweep's files, the verdicts of targets.py and
-reproduce.sh's steps."""
+tables that sweep_markdown.py makes of a sweep's files, the verdicts of targets.py,
+epoch_breakdown.py's shares and reproduce.sh's steps."""
 
 import json
 import re
@@ -11,11 +11,15 @@ import jax
 import jax.numpy as jnp
 import pytest
 
+from benchmarks.epoch_breakdown import SAMPLE_ALONE
+from benchmarks.epoch_breakdown import Args as BreakdownArgs
+from benchmarks.epoch_breakdown import main as epoch_breakdown
 from benchmarks.step_kernels import WHILE_OPCODE, count_kernels, loop_tree, summarize
 from benchmarks.sweep_markdown import Args
 from benchmarks.sweep_markdown import main as sweep_markdown
 from benchmarks.targets import Args as TargetsArgs
 from benchmarks.targets import main as targets_main
+from mjxher.config import TrainConfig
 from mjxher.sweep_tables import write_csv
 
 
@@ -160,3 +164,18 @@ def test_targets_gives_no_verdict_for_a_report_run_stopped_early(tmp_path, capsy
     out = capsys.readouterr().out
     assert "for 39 epochs, compile not kept, 100.0% final success | not measured |" in out
     assert "100 to 100 times brax-reacher's steps/s" in out
+
+
+def test_epoch_breakdown_shares_add_up_without_the_part_timed_alone(tmp_path):
+    # a tiny epoch of the closed-form Reacher: the accounting, not the figures
+    config = TrainConfig(env="reacher-analytic", cycles=1, episodes=2, steps=5, updates=2,
+                         batch_size=8, eval_episodes=2, buffer_capacity=64,
+                         checkpoint=False)  # fmt: skip
+    epoch_breakdown(BreakdownArgs(config=config, out=tmp_path / "breakdown"))
+    written = json.loads((tmp_path / "breakdown.json").read_text())["rows"]
+    rows = {row["stage"]: row for row in written}
+    stages = ["rollout", "store", "sample+update", "evaluation"]
+    # sampling alone is part of sample+update, so it stays out of the sum
+    assert sum(rows[s]["share_of_stage_sum"] for s in stages) == pytest.approx(1.0)
+    assert 0 < rows[SAMPLE_ALONE]["seconds"] < rows["sample+update"]["seconds"]
+    assert rows["2 SAC updates (fixed batch)"]["flops"] > 0
