@@ -2,7 +2,7 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: kablation, panda, panda-analytic, scaling, analytic, envstep, flags, train-flags,
-# precision, mjx-epoch, kernels, brax-sac, breakdown, targets, all.
+# precision, mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -111,6 +111,9 @@ case $step in
     run ours-reacher-analytic 60 python benchmarks/train_throughput.py \
       --base.env reacher-analytic --runs 1 --epochs 1 --out "$out/ours-reacher-analytic"
     run brax-sac 330 python benchmarks/brax_sac.py --num-envs 16 128 1024 --out "$out/brax-sac" ;;
+  brax-sac-1024)  # issue 5: brax's SAC trainer at 1,024 envs alone, which needed more than
+    # the 300 s that brax-sac leaves it on an H200
+    run brax-sac-1024 540 python benchmarks/brax_sac.py --num-envs 1024 --out "$out/brax-sac-1024" ;;
   breakdown)  # issue 5: where a report epoch goes, on the closed-form Reacher, then MJX's
     run breakdown-analytic 150 python benchmarks/epoch_breakdown.py \
       --config.env reacher-analytic --out "$out/breakdown-analytic"
@@ -128,7 +131,7 @@ case $step in
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
     for each in kablation panda panda-analytic scaling analytic envstep flags train-flags \
-      precision mjx-epoch kernels brax-sac breakdown targets; do
+      precision mjx-epoch kernels brax-sac brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;

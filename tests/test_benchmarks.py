@@ -104,7 +104,7 @@ def _reproduce_steps() -> tuple[list[str], list[str], list[str]]:
     text = REPRODUCE.read_text()
     header = re.search(r"^# Steps: (.*?)\.$", text, re.S | re.M).group(1)
     named = [step.strip() for step in header.replace("#", "").split(",")]
-    cases = re.findall(r"^  ([a-z-]+)\)", text, re.M)
+    cases = re.findall(r"^  ([a-z0-9-]+)\)", text, re.M)
     run_by_all = re.search(r"for each in (.*?); do", text, re.S).group(1)
     return named, cases, run_by_all.replace("\\", " ").split()
 
