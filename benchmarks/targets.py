@@ -49,6 +49,8 @@ def report_target(run_dir: Path) -> tuple[str, bool | None]:
         return f"no {metrics}", None
     with metrics.open() as f:
         epochs = list(csv.DictReader(f))
+    if not epochs:
+        return f"no finished epoch in {metrics}", None
     train_s = sum(float(e["epoch_seconds"]) for e in epochs)
     summary = run_dir / "summary.json"
     compile_s = json.loads(summary.read_text())["compile_seconds"] if summary.exists() else None
@@ -69,13 +71,16 @@ def step_targets(rows: list[dict]) -> list[tuple[str, str, bool | None]]:
         return [(t, "no rows of ours", None) for t in ("step", "peer", "largest")]
     env = next(iter(ours.values()))["env"]
     in_range = [b for b in sorted(ours) if STEP_BATCHES[0] <= b <= STEP_BATCHES[1]]
-    slowest = max((ours[b]["ms_per_batched_step"] for b in in_range), default=None)
-    step = (f"{env}: at most {slowest:.4g} ms over batches {in_range}", slowest <= STEP_MS
-            ) if slowest is not None else (f"{env}: no batch in {STEP_BATCHES}", None)  # fmt: skip
+    if in_range:
+        slowest = max(ours[b]["ms_per_batched_step"] for b in in_range)
+        step = (f"{env}: at most {slowest:.4g} ms over batches {in_range}", slowest <= STEP_MS)
+    else:
+        step = (f"{env}: no batch in {STEP_BATCHES}", None)
     both = sorted(set(ours) & set(peer))
     ratios = [ours[b]["steps_per_s"] / peer[b]["steps_per_s"] for b in both]
     if ratios:
-        peer_met = min(ratios) >= 1.0 and set(both) == set(ours)
+        # slower anywhere fails; faster where measured passes only if measured everywhere
+        peer_met = False if min(ratios) < 1.0 else (True if both == sorted(ours) else None)
         peer_figure = (f"{min(ratios):.3g} to {max(ratios):.3g} times {PEER}'s steps/s "
                        f"over batches {both}")  # fmt: skip
     else:
@@ -115,6 +120,8 @@ def _provenance(*paths: Path) -> str:
 
 
 def main(args: Args) -> None:
+    if not args.out_dir.is_dir():
+        raise SystemExit(f"error: {args.out_dir} is not a directory (give reproduce.sh's OUT_DIR)")
     envstep = args.out_dir / args.envstep
     sweep = args.out_dir / args.sweep
     rows = json.loads(envstep.read_text())["rows"] if envstep.exists() else []

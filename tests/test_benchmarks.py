@@ -179,3 +179,8 @@ def test_epoch_breakdown_shares_add_up_without_the_part_timed_alone(tmp_path):
     assert sum(rows[s]["share_of_stage_sum"] for s in stages) == pytest.approx(1.0)
     assert 0 < rows[SAMPLE_ALONE]["seconds"] < rows["sample+update"]["seconds"]
     assert rows["2 SAC updates (fixed batch)"]["flops"] > 0
+
+
+def test_targets_refuses_a_missing_folder(tmp_path):
+    with pytest.raises(SystemExit, match="is not a directory"):
+        targets_main(TargetsArgs(tmp_path / "nothing"))
