@@ -23,7 +23,7 @@ import tyro
 from benchmarks.common import time_compiled, write_results
 from mjxher.config import TrainConfig
 from mjxher.provenance import provenance
-from mjxher.relabel import sample_transitions, store_episodes
+from mjxher.relabel import store_episodes
 from mjxher.rollout import rollout
 from mjxher.trainer import Trainer, distinct_buffers
 
@@ -67,20 +67,14 @@ def stage_functions(trainer: Trainer, hp):
     def updates(state):
         def one(sac_state, key):
             sample_key, step_key = jax.random.split(key)
-            batch = sample_transitions(
-                env, trainer.buffer, state.buffer, sample_key, cfg.batch_size,
-                hp.strategy, hp.k, hp.threshold, hp.dense,
-            )  # fmt: skip
+            batch = trainer.sample(state.buffer, sample_key, hp)
             return trainer.sac.update(sac_state, batch, step_key, hp)[0], None
 
         return jax.lax.scan(one, state.sac, keys(state.key, cfg.cycles * cfg.updates))[0]
 
     def samples(state):
         def one(total, key):
-            batch = sample_transitions(
-                env, trainer.buffer, state.buffer, key, cfg.batch_size,
-                hp.strategy, hp.k, hp.threshold, hp.dense,
-            )  # fmt: skip
+            batch = trainer.sample(state.buffer, key, hp)
             # a sum of every field, so that XLA keeps the whole sample
             return total + sum(x.astype(jnp.float32).sum() for x in jax.tree.leaves(batch)), None
 
@@ -121,10 +115,7 @@ def main(args: Args) -> None:
     for row in rows:
         row["share_of_stage_sum"] = row["seconds"] / total
 
-    batch = sample_transitions(
-        trainer.env, trainer.buffer, state.buffer, state.key, cfg.batch_size,
-        hp.strategy, hp.k, hp.threshold, hp.dense,
-    )  # fmt: skip
+    batch = trainer.sample(state.buffer, state.key, hp)
     compiled = jax.jit(sac_updates_only).lower(state, batch).compile()
     seconds = time_compiled(compiled, state, batch)
     # XLA's cost analysis counts a loop body once, so take one update's cost apart.

@@ -78,10 +78,7 @@ class Trainer:
 
         def update(sac_state, key):
             sample_key, step_key = jax.random.split(key)
-            batch = sample_transitions(
-                self.env, self.buffer, buffer, sample_key, cfg.batch_size,
-                hp.strategy, hp.k, hp.threshold, hp.dense,
-            )  # fmt: skip
+            batch = self.sample(buffer, sample_key, hp)
             sac_state, metrics = self.sac.update(sac_state, batch, step_key, hp)
             metrics["relabelled_share"] = batch.relabelled.mean()
             return sac_state, metrics
@@ -93,6 +90,13 @@ class Trainer:
         train = episode_metrics(self.env, obs, hp.threshold, hp.dense)
         metrics["train_success_rate"] = train["success_rate"]
         return state.replace(sac=sac_state, buffer=buffer, key=key), metrics
+
+    def sample(self, buffer: EpisodeBufferState, key: jax.Array, hp: HParams):
+        """One training batch from the buffer, relabelled with this run's strategy and k."""
+        return sample_transitions(
+            self.env, self.buffer, buffer, key, self.config.batch_size,
+            hp.strategy, hp.k, hp.threshold, hp.dense,
+        )  # fmt: skip
 
     def updated_normalizer(self, sac_state, obs: jax.Array):
         """Input statistics with this cycle's episodes, under their own and hindsight goals."""
