@@ -10,14 +10,17 @@ The files' own device and commit head the table: the targets name an H100.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 from pathlib import Path
 
 import tyro
 
-REPORT_RUN_S = 60.0  # training seconds of one report-protocol run
+from mjxher.config import TrainConfig
+from mjxher.run import read_history, summarize
+
+REPORT_RUN_S = 60.0  # training seconds of one report-protocol run ...
+REPORT_EPOCHS = TrainConfig().epochs  # ... of the report's 40 epochs
 STEP_MS = 0.4  # one batched env step ...
 STEP_BATCHES = (16, 8192)  # ... of this many envs, both ends included
 SWEEP_RUNS = 512
@@ -31,7 +34,7 @@ class Args:
     out_dir: tyro.conf.Positional[Path]
     """The OUT_DIR that `bash benchmarks/reproduce.sh targets OUT_DIR` wrote."""
     report: Path = Path("target-report")
-    """The report run's directory (metrics.csv, summary.json), relative to OUT_DIR."""
+    """The report run's directory (metrics.jsonl, summary.json), relative to OUT_DIR."""
     envstep: Path = Path("target-envstep.json")
     """env_step.py's JSON with the brax peer, relative to OUT_DIR."""
     sweep: Path = Path("target-512-bfloat16.json")
@@ -44,22 +47,18 @@ def _verdict(met: bool | None) -> str:
 
 def report_target(run_dir: Path) -> tuple[str, bool | None]:
     """Training seconds of one report run: the sum of its epochs' seconds."""
-    metrics = run_dir / "metrics.csv"
-    if not metrics.exists():
-        return f"no {metrics}", None
-    with metrics.open() as f:
-        epochs = list(csv.DictReader(f))
+    epochs = read_history(run_dir)
     if not epochs:
-        return f"no finished epoch in {metrics}", None
-    train_s = sum(float(e["epoch_seconds"]) for e in epochs)
+        return f"no finished epoch in {run_dir}", None
+    train_s = sum(e["epoch_seconds"] for e in epochs)
     summary = run_dir / "summary.json"
     compile_s = json.loads(summary.read_text())["compile_seconds"] if summary.exists() else None
     compiled = f"{compile_s:.1f} s compiling" if compile_s is not None else "compile not kept"
-    success = float(epochs[-1]["eval_success_rate"])
+    success = summarize(epochs)["final_success_rate"]
     figure = (f"{train_s:.1f} s of training for {len(epochs)} epochs, {compiled}, "
               f"{success:.1%} final success")  # fmt: skip
-    # a run stopped early is not the report's 40 epochs
-    return figure, train_s <= REPORT_RUN_S if len(epochs) == 40 else None
+    # a run stopped early is not the report's protocol
+    return figure, train_s <= REPORT_RUN_S if len(epochs) == REPORT_EPOCHS else None
 
 
 def step_targets(rows: list[dict]) -> list[tuple[str, str, bool | None]]:

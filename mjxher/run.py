@@ -52,7 +52,7 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
     restored = checkpointer.restore_latest(state)
     if restored is not None:
         state = restored
-        history = _read_history(run_dir)[: int(state.epoch)]
+        history = read_history(run_dir)[: int(state.epoch)]
         print_fn(f"resumed {run_dir} at epoch {int(state.epoch)}")
     _rewrite_metrics(run_dir, history)  # drops rows of epochs that no checkpoint holds
 
@@ -125,7 +125,8 @@ def _rewrite_metrics(run_dir: Path, history: list[dict]) -> None:
         writer.close()
 
 
-def _read_history(run_dir: Path) -> list[dict]:
+def read_history(run_dir: Path) -> list[dict]:
+    """A run's rows of metrics.jsonl, one per finished epoch."""
     path = run_dir / "metrics.jsonl"
     if not path.exists():
         return []

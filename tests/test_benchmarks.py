@@ -129,13 +129,10 @@ def test_reproduce_refuses_an_unknown_step(tmp_path):
 def _write_target_files(out: Path, epochs: int, peer_ms: float) -> None:
     """What `reproduce.sh targets` writes, with 0.5 s epochs and a 0.02 ms step of ours."""
     (out / "target-report").mkdir(parents=True)
-    write_csv(
-        out / "target-report" / "metrics.csv",
-        [
-            {"epoch": e, "epoch_seconds": 0.5, "eval_success_rate": 1.0}
-            for e in range(1, epochs + 1)
-        ],  # fmt: skip
-    )
+    history = [{"epoch": e, "epoch_seconds": 0.5, "eval_success_rate": 1.0}
+               for e in range(1, epochs + 1)]  # fmt: skip
+    lines = "".join(json.dumps(row) + "\n" for row in history)
+    (out / "target-report" / "metrics.jsonl").write_text(lines)
     meta = {"device": "GPU X", "jax": "0.0", "commit": "abc1234"}
     rows = [{"env": env, "batch": batch, "ms_per_batched_step": ms, "steps_per_s": batch / ms * 1e3}
             for env, ms in (("reacher-analytic", 0.02), ("brax-reacher", peer_ms))
