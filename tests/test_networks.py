@@ -56,6 +56,6 @@ def test_a_bfloat16_run_trains_through_the_whole_trainer(tmp_path):
     )  # fmt: skip
     summary = train(config, print_fn=lambda *_: None, tensorboard=False)
     metrics = [json.loads(line) for line in (tmp_path / "bf16" / "metrics.jsonl").open()]
-    assert len(metrics) == 1 and summary
+    assert len(metrics) == 1 and summary["status"] == "finished"
     for name in ("critic_loss", "actor_loss", "q_mean", "entropy"):
         assert np.isfinite(metrics[0][name]), name

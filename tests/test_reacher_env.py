@@ -108,15 +108,22 @@ def test_mjcf_in_mujoco_c_reproduces_the_reference_and_its_dense_reward(
     assert obs_error < tolerance and reward_error < tolerance
 
 
+def assert_joint_limit_episodes_leave_the_reference(obs_errors, setting: str) -> None:
+    """At least a quarter of the episodes (those driving into joint1's limit) end far
+    from the reference."""
+    diverged = int((obs_errors > 1e-3).sum())
+    print(f"{setting}: {diverged} of {len(obs_errors)} episodes off by > 1e-3, "
+          f"max error {obs_errors.max():.2f}")  # fmt: skip
+    assert diverged >= len(obs_errors) // 4 and obs_errors.max() > 1.0
+
+
 @pytest.mark.parametrize("ls_iterations", [1, 50])
 def test_one_newton_iteration_is_not_enough(reacher, ls_iterations):
     """Why the MJCF keeps 2 solver iterations: with 1 (where MJX would drop its solver
     loop) the joint-limit episodes leave the reference, whatever the line search."""
     obs_errors, _ = mujoco_c_errors(reacher.frame_skip, 1, ls_iterations)
-    diverged = int((obs_errors > 1e-3).sum())
-    print(f"1 iteration, {ls_iterations} line-search steps: {diverged} of {len(obs_errors)} "
-          f"episodes off by > 1e-3, max error {obs_errors.max():.2f}")  # fmt: skip
-    assert diverged >= len(obs_errors) // 4 and obs_errors.max() > 1.0
+    setting = f"1 iteration, {ls_iterations} line-search steps"
+    assert_joint_limit_episodes_leave_the_reference(obs_errors, setting)
 
 
 @pytest.mark.parametrize("ls_iterations", [1, 2])
@@ -129,10 +136,8 @@ def test_mujoco_4_1_needs_three_line_search_steps(reacher, ls_iterations):
     if tuple(int(part) for part in mujoco.__version__.split(".")[:2]) < (4, 1):
         pytest.skip(f"MuJoCo {mujoco.__version__} predates 4.1's line search")
     obs_errors, _ = mujoco_c_errors(reacher.frame_skip, None, ls_iterations)
-    diverged = int((obs_errors > 1e-3).sum())
-    print(f"{ls_iterations} line-search steps: {diverged} of {len(obs_errors)} episodes off "
-          f"by > 1e-3, max error {obs_errors.max():.2f}")  # fmt: skip
-    assert diverged >= len(obs_errors) // 4 and obs_errors.max() > 1.0
+    setting = f"{ls_iterations} line-search steps"
+    assert_joint_limit_episodes_leave_the_reference(obs_errors, setting)
 
 
 def test_reset_draws_targets_uniformly_on_the_disc(reacher):
