@@ -95,6 +95,8 @@ class TrainConfig:
     """Run directory name (default: env-strategy-k-seed and a timestamp)."""
     checkpoint: bool = True
     """Save the whole training state after every epoch; a rerun of the same run resumes."""
+    keep_checkpoints: int = 2
+    """Checkpoints kept (the newest epochs); a damaged newest one falls back to the one before."""
 
     def validate(self) -> None:
         """Raise `ConfigError` for any setting that cannot work, before anything compiles."""
@@ -121,6 +123,8 @@ class TrainConfig:
                 raise ConfigError(
                     f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}"
                 )
+        if self.keep_checkpoints < 1:
+            raise ConfigError(f"--keep-checkpoints must be >= 1, got {self.keep_checkpoints}")
         if self.eval_episodes < 1:
             raise ConfigError(f"--eval-episodes must be >= 1, got {self.eval_episodes}")
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
