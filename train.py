@@ -1,38 +1,42 @@
 """Command line of mjxher: `python train.py [quick|report|sweep] [--option value ...]`.
 
 With no subcommand it runs `quick`: a short run that reaches a high success
-rate on a CPU in a few minutes. `report` starts from the report's protocol and
-settings; `sweep` trains a grid of runs in one compiled program. Each
-subcommand's `--help` lists every option.
+rate on a CPU in a few minutes, with mjxher's improvements (sample-time
+relabelling, normalised inputs). `report` runs the report's algorithm as written
+(relabelling at insertion, raw inputs) with its protocol and settings; `sweep`
+trains a grid of runs in one compiled program. Each subcommand's `--help` lists
+every option.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 from typing import Annotated
 
 import tyro
 
 from mjxher.config import ConfigError, TrainConfig
+from mjxher.experiment_file import expand_experiment_files
 from mjxher.grid import SweepConfig
-
-REPORT = TrainConfig()
-# The report's protocol for 3 epochs: on a 2-core CPU about 3 minutes after a
-# minute of compiling; the sparse Reacher is near 100% success from epoch 2.
-QUICK = dataclasses.replace(REPORT, epochs=3, eval_episodes=200)
+from mjxher.presets import QUICK, REPORT
 
 Command = (
     Annotated[
         TrainConfig,
         tyro.conf.subcommand(
-            "quick", default=QUICK, description="A short run that learns on a CPU in minutes."
+            "quick",
+            default=QUICK,
+            description="A short run that learns on a CPU in minutes: the report's protocol "
+            "for 3 epochs, with sample-time relabelling and normalised inputs.",
         ),
     ]
     | Annotated[
         TrainConfig,
         tyro.conf.subcommand(
-            "report", default=REPORT, description="The report's protocol and settings."
+            "report",
+            default=REPORT,
+            description="The report's algorithm as written (k relabelled copies stored per "
+            "transition, raw inputs), protocol and settings.",
         ),
     ]
     | Annotated[
@@ -41,7 +45,8 @@ Command = (
             "sweep",
             default=SweepConfig(),
             description="A grid of runs (settings × seeds) trained together, e.g. "
-            "`sweep --grid strategy=final,kfinal,future k=1,2,4,8 --seeds 5`.",
+            "`sweep --grid strategy=final,kfinal,future k=1,2,4,8 --seeds 5`; an "
+            "experiment file (`sweep experiments/exp1_panda_report.toml`) gives its options.",
         ),
     ]
 )
@@ -51,6 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
         argv = ["quick", *argv]  # `train.py --epochs 5` means the default subcommand
+    try:
+        argv = expand_experiment_files(argv)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
     try:
         if isinstance(config, SweepConfig):
@@ -77,6 +87,8 @@ def sweep_main(sweep: SweepConfig) -> int:
 
     expand(sweep)  # every run validated before anything is compiled
     if sweep.distributed:
+        import dataclasses
+
         import jax
 
         jax.distributed.initialize(
@@ -84,6 +96,12 @@ def sweep_main(sweep: SweepConfig) -> int:
             num_processes=sweep.num_processes,
             process_id=sweep.process_id,
         )
+        if sweep.memory_limit_gb is None:
+            # Plan memory with this process's own device: another host's cannot be queried.
+            limit = (jax.local_devices()[0].memory_stats() or {}).get("bytes_limit")
+            sweep = dataclasses.replace(
+                sweep, memory_limit_gb=limit / 2**30 if limit else float("inf")
+            )
     try:
         result = run_sweep(sweep)
     except KeyboardInterrupt:

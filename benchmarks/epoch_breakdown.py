@@ -23,7 +23,6 @@ import tyro
 from benchmarks.common import time_compiled, write_results
 from mjxher.config import TrainConfig
 from mjxher.provenance import provenance
-from mjxher.relabel import store_episodes
 from mjxher.rollout import rollout
 from mjxher.trainer import Trainer, distinct_buffers
 
@@ -60,7 +59,7 @@ def stage_functions(trainer: Trainer, hp):
 
     def stores(state):
         def one(buffer, key):
-            return store_episodes(env, trainer.buffer, buffer, *episodes, key, hp.strategy), None
+            return trainer.store(buffer, *episodes, key), None
 
         return jax.lax.scan(one, state.buffer, keys(state.key, cfg.cycles))[0]
 

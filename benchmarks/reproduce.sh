@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: kablation, panda, panda-analytic, scaling, analytic, envstep, flags, train-flags,
-# precision, mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
+# Steps: experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
+# scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
+# brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -32,7 +33,45 @@ run() {  # run NAME LIMIT COMMAND...: the command's output in OUT_DIR/NAME.log
   tail -n 3 "$out/$name.log"
 }
 
+# The report's experiments 1 and 2 on the MJX envs, as the report ran them and with mjxher's
+# improvements (experiments/*.toml), 40 epochs x 5 seeds; experiment 3 on the closed-form
+# Reacher. One process per program, all at once: each is latency-bound at 16 envs, so
+# they share the GPU (through MPS where the machine has it). Sweeps live in runs/gpu (kept
+# while the machine stays warm): rerunning a step resumes them; OUT_DIR gets their tables
+# (no checkpoints) as one tar file.
+experiments() {  # experiments NAME FILE [OPTIONS] ...: one sweep each, all at once
+  export XLA_PYTHON_CLIENT_PREALLOCATE=false
+  if command -v nvidia-cuda-mps-control >/dev/null && [[ ! -e /tmp/mps-started ]]; then
+    nvidia-cuda-mps-control -d && touch /tmp/mps-started && echo "MPS started"
+  fi
+  local job name args
+  for job in "$@"; do
+    read -r name args <<<"$job"
+    # shellcheck disable=SC2086
+    run "$name" "${EXPERIMENT_LIMIT:-540}" python train.py sweep $args --name "$name" \
+      --out-dir runs/gpu &
+  done
+  wait
+  nvidia-smi --query-gpu=name,memory.used --format=csv >"$out/gpu.txt" 2>&1
+  tar -czf "$out/experiments.tar.gz" -C runs/gpu --exclude=checkpoints .
+}
+EXP_REACHER=("exp2_reacher_report-final experiments/exp2_reacher_report.toml --grid strategy=final"
+  "exp2_reacher_report-kfinal experiments/exp2_reacher_report.toml --grid strategy=kfinal"
+  "exp2_reacher_report-future experiments/exp2_reacher_report.toml --grid strategy=future"
+  "exp2_reacher_mjxher experiments/exp2_reacher_mjxher.toml")
+EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid strategy=future reward=sparse,dense"
+  "exp1_panda_report-none experiments/exp1_panda_report.toml --grid strategy=none reward=sparse,dense"
+  "exp1_panda_mjxher experiments/exp1_panda_mjxher.toml")
+
 case $step in
+  experiments)  # experiments 1 and 2, all seven programs at once
+    experiments "${EXP_REACHER[@]}" "${EXP_PANDA[@]}" ;;
+  exp-reacher)  # experiment 2: sparse MJX Reacher, final / k final / future, both variants
+    experiments "${EXP_REACHER[@]}" ;;
+  exp-panda)  # experiment 1: MJX Panda reach, HER sparse / SAC sparse / SAC dense, both variants
+    experiments "${EXP_PANDA[@]}" ;;
+  exp-k)  # experiment 3: k final and future, k in 1..16, 10 seeds, closed-form Reacher
+    experiments "exp3_k_study experiments/exp3_k_study.toml" ;;
   kablation)  # issue 4: 5 strategies x 4 k x 5 seeds, the report's protocol, one program;
     # on the closed-form Reacher (MuJoCo's physics; MJX's step would not fit one call)
     run kablation 550 python train.py sweep --env reacher-analytic \
@@ -130,8 +169,9 @@ case $step in
       --out "$out/target-512-bfloat16"
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
-    for each in kablation panda panda-analytic scaling analytic envstep flags train-flags \
-      precision mjx-epoch kernels brax-sac brax-sac-1024 breakdown targets; do
+    for each in experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
+      scaling analytic envstep flags train-flags precision mjx-epoch kernels brax-sac \
+      brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;

@@ -19,13 +19,13 @@ def _installed(distribution: str) -> str | None:
         return None
 
 
-def _cuda_plugin_installed() -> bool:
+def cuda_plugin_installed() -> bool:
     return any(_installed(name) for name in ("jax-cuda12-plugin", "jax-cuda13-plugin"))
 
 
 def use_classic_cpu_emitters() -> None:
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" in flags or _cuda_plugin_installed():
+    if "xla_cpu_use_fusion_emitters" in flags or cuda_plugin_installed():
         return
     if (_installed("jaxlib") or "").startswith("0.10."):
         os.environ["XLA_FLAGS"] = f"{flags} {FLAG}".strip()

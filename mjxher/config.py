@@ -1,16 +1,17 @@
-"""Run settings, split into what is compiled in and what is traced per run.
+"""Run settings, and the one declaration of which are compiled in and which are traced.
 
-Static (a new value compiles a new program): env, control, network sizes and dtype,
-buffer capacity, protocol sizes, relabel mode, learned alpha, and in `insert`
-mode the strategy and `k` (they set how many copies are stored).
-Traced (`HParams`, may differ between vmapped runs of one program): learning
-rate, gamma, tau, alpha, the success threshold, the reward type, and in `sample` mode the
-strategy and `k`; the seed enters as the PRNG key.
+Each `TrainConfig` field says its role in its metadata (`traced`, `program`, or
+neither): traced settings (`HParams`) may differ between runs vmapped in one compiled
+program; `program` settings are static, and a sweep over one compiles one program per
+value; every other setting is static and shared by all runs of a sweep. In `insert`
+mode the strategy and `k` are static too (they set how many copies are stored), which
+their metadata says. `mjxher.grid` derives a sweep's axes and program keys from this.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Literal, get_args
 
@@ -31,26 +32,51 @@ class ConfigError(ValueError):
     """A setting that cannot work; the message names it and what would."""
 
 
+TRACED, PROGRAM = "traced", "program"
+
+
+def _setting(default, role: str, static_in_insert_mode: bool = False):
+    """A field with its role: `traced` (may differ per vmapped run) or `program`."""
+    metadata = {"role": role, "static_in_insert_mode": static_in_insert_mode}
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def settings_of_role(role: str) -> tuple[str, ...]:
+    """The names of the `TrainConfig` fields declared with `role`."""
+    return tuple(f.name for f in dataclasses.fields(TrainConfig) if f.metadata.get("role") == role)
+
+
+def static_in_insert_mode() -> tuple[str, ...]:
+    """Traced settings that insert-time relabelling compiles in (strategy and k)."""
+    fields = dataclasses.fields(TrainConfig)
+    return tuple(f.name for f in fields if f.metadata.get("static_in_insert_mode"))
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """SAC+HER on a sparse MJX reaching task; defaults are the report's (Table I, section V)."""
+    """SAC+HER on a sparse MJX reaching task.
 
-    env: str = "reacher"
+    The defaults are the report's protocol and settings (Table I, section V) with
+    mjxher's two improvements: relabelling at sample time and normalised inputs.
+    `mjxher.presets.REPORT` turns both off: the report's algorithm as written.
+    """
+
+    env: str = _setting("reacher", PROGRAM)
     """Task: reacher (Gymnasium Reacher-v5 as MJX), reacher-analytic (the same model and
     physics in closed form, far fewer kernels per step), panda-reach (MJX), or
     panda-reach-analytic (the same Panda, MuJoCo's equations in plain JAX)."""
-    reward: RewardType = "sparse"
+    reward: RewardType = _setting("sparse", TRACED)
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
-    threshold: float | None = None
+    threshold: float | None = _setting(None, TRACED)
     """Success threshold delta in metres (default: the env's, 0.015 reacher, 0.05 panda)."""
-    control: Control = "ee"
+    control: Control = _setting("ee", PROGRAM)
     """Panda control: ee (action x 0.05 m moves the end effector, IK on the device) or joints
     (action x 0.05 rad moves the joint targets). The Reacher's actions are always torques."""
-    strategy: str = "future"
+    strategy: str = _setting("future", TRACED, static_in_insert_mode=True)
     """Goal strategy: none, final, kfinal, future, episode or random."""
-    k: int = 4
+    k: int = _setting(4, TRACED, static_in_insert_mode=True)
     """Hindsight goals per real transition (relabel probability 1 - 1/(1+k) at sample time)."""
-    relabel: RelabelMode = "sample"
+    relabel: RelabelMode = _setting("sample", PROGRAM)
     """When to relabel: when sampling (HER paper) or when storing k copies (the report)."""
     epochs: int = 40
     """Epochs; after each, the success rate is measured."""
@@ -70,22 +96,22 @@ class TrainConfig:
     """Replay buffer capacity in transitions (relabelled copies count in insert mode)."""
     hidden_sizes: tuple[int, ...] = (256, 256, 256)
     """Hidden ReLU layer widths of the actor and of each critic."""
-    hidden_dtype: HiddenDtype = "float32"
+    hidden_dtype: HiddenDtype = _setting("float32", PROGRAM)
     """Dtype of the hidden layers' matmuls and activations: float32, or bfloat16 for half
     their memory traffic. Parameters, output heads, losses and Adam stay float32."""
-    learning_rate: float = 3e-4
+    learning_rate: float = _setting(3e-4, TRACED)
     """Adam learning rate of actor, critics and alpha."""
-    gamma: float = 0.99
+    gamma: float = _setting(0.99, TRACED)
     """Discount factor."""
-    tau: float = 0.005
+    tau: float = _setting(0.005, TRACED)
     """Polyak averaging factor of the target critics."""
-    alpha: float = 0.05
+    alpha: float = _setting(0.05, TRACED)
     """Entropy coefficient (the initial value when it is learned)."""
     learn_alpha: bool = False
     """Learn alpha towards the target entropy instead of keeping it fixed."""
     target_entropy: float | None = None
     """Target entropy for a learned alpha (default: -action size)."""
-    normalize_observations: bool = True
+    normalize_observations: bool = _setting(True, PROGRAM)
     """Normalise network inputs by running mean and std, clipped to +-5 (OpenAI HER's practice)."""
     seed: int = 0
     """Random seed: network init, env resets, exploration and sampling."""
@@ -116,6 +142,15 @@ class TrainConfig:
                 )
         if self.k < 0:
             raise ConfigError(f"--k must be >= 0, got {self.k}")
+        if self.k == 0 and self.strategy in her.STRATEGIES_WITH_K:
+            raise ConfigError(
+                f"--strategy {self.strategy} with --k 0 relabels nothing (plain SAC): "
+                "give --k >= 1, or --strategy none for SAC without HER"
+            )
+        for name in ("threshold", "learning_rate", "alpha", "target_entropy"):
+            value = getattr(self, name)
+            if value is not None and not math.isfinite(value):
+                raise ConfigError(f"--{name.replace('_', '-')} must be finite, got {value}")
         if self.threshold is not None and not self.threshold > 0:
             raise ConfigError(f"--threshold must be > 0, got {self.threshold}")
         for name in ("epochs", "cycles", "episodes", "steps", "updates", "batch_size"):
@@ -166,8 +201,10 @@ class TrainConfig:
         return env_class(self.env).default_threshold
 
     def hparams(self) -> HParams:
-        """The traced settings of this run."""
+        """The traced settings of this run; in insert mode without strategy and k, which the
+        `Trainer` then takes from its config (they are compiled in)."""
         threshold = self.resolved_threshold
+        insert = self.relabel == "insert"
         return HParams(
             learning_rate=jnp.float32(self.learning_rate),
             gamma=jnp.float32(self.gamma),
@@ -175,8 +212,8 @@ class TrainConfig:
             alpha=jnp.float32(self.alpha),
             threshold=jnp.float32(threshold),
             dense=jnp.bool_(self.reward == "dense"),
-            strategy=jnp.int32(her.strategy_id(self.strategy)),
-            k=jnp.float32(self.k),
+            strategy=None if insert else jnp.int32(her.strategy_id(self.strategy)),
+            k=None if insert else jnp.float32(self.k),
         )
 
 
@@ -190,5 +227,5 @@ class HParams:
     alpha: jnp.ndarray
     threshold: jnp.ndarray
     dense: jnp.ndarray  # the reward: dense -distance where True, else sparse 0/-1
-    strategy: jnp.ndarray
-    k: jnp.ndarray
+    strategy: jnp.ndarray | None  # None in insert mode: compiled in from the config
+    k: jnp.ndarray | None

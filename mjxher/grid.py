@@ -1,24 +1,55 @@
 """A sweep's grid: which settings it may name, its runs, and which runs share a program.
 
 Traced settings (see `mjxher.config`) vary inside one program; a grid over a
-static setting (env, control, relabel mode, hidden dtype; strategy and k in insert mode) runs
-one program per value.
+static setting (env, control, relabel mode, hidden dtype, input normalisation; strategy and
+k in insert mode) runs one program per value.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
-from typing import Annotated
+import math
+import os
+import typing
+from typing import Annotated, Literal
 
 import tyro
 
-from mjxher.config import ConfigError, TrainConfig
+from mjxher._cpu_flags import cuda_plugin_installed
+from mjxher.config import (
+    PROGRAM,
+    ConfigError,
+    TrainConfig,
+    settings_of_role,
+    static_in_insert_mode,
+)
+from mjxher.config import TRACED as TRACED_ROLE
 
-# Settings a grid may name, with their types; the first group is traced.
-TRACED = {"strategy": str, "k": int, "alpha": float, "learning_rate": float, "gamma": float,
-          "tau": float, "threshold": float, "reward": str}  # fmt: skip
-STATIC = {"env": str, "relabel": str, "control": str, "hidden_dtype": str}
+
+def parse_bool(text: str) -> bool:
+    """`true`/`false` (any case), as a grid writes a flag's values."""
+    if text.lower() not in ("true", "false"):
+        raise ValueError(text)
+    return text.lower() == "true"
+
+
+parse_bool.__name__ = "true/false value"  # the grid's error message names the type
+
+
+def _parser(name: str):
+    """The function that parses a grid value of setting `name` (`float | None` -> float)."""
+    hint = typing.get_type_hints(TrainConfig)[name]
+    if typing.get_origin(hint) is Literal:
+        return str
+    options = [arg for arg in typing.get_args(hint) if arg is not type(None)]
+    hint = options[0] if options else hint
+    return parse_bool if hint is bool else hint
+
+
+# Settings a grid may name, with their parsers, as `TrainConfig` declares their roles.
+TRACED = {name: _parser(name) for name in settings_of_role(TRACED_ROLE)}
+STATIC = {name: _parser(name) for name in settings_of_role(PROGRAM)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,8 +59,9 @@ class SweepConfig:
     base: Annotated[TrainConfig, tyro.conf.arg(name="")] = TrainConfig()
     """The settings every run starts from."""
     grid: tuple[str, ...] = ()
-    """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, reward,
-    env, relabel, control, hidden_dtype. Their cartesian product, times the seeds, is the set
+    """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, reward
+    (traced: one program), env, control, relabel, hidden_dtype, normalize_observations
+    (true/false; one program per value). Their cartesian product, times the seeds, is the set
     of runs."""
     seeds: int = 1
     """Seeds per setting: base seed, base seed + 1, ..."""
@@ -61,13 +93,56 @@ def parse_grid(grid: tuple[str, ...]) -> dict[str, list]:
             raise ConfigError(f"--grid item {item!r} is not of the form name=v1,v2,...")
         if name not in kinds:
             raise ConfigError(f"--grid cannot sweep {name!r}; it sweeps {', '.join(kinds)}")
+        if name in axes:
+            raise ConfigError(
+                f"--grid names {name} twice; give all its values in one item: {name}=v1,v2,..."
+            )
         try:
-            axes[name] = [kinds[name](value.strip()) for value in values.split(",")]
+            parsed = [kinds[name](value.strip()) for value in values.split(",")]
         except ValueError:
             raise ConfigError(
                 f"--grid {name}: {values!r} are not {kinds[name].__name__}s"
             ) from None
+        if len(set(parsed)) < len(parsed):
+            raise ConfigError(f"--grid {name}: {values!r} repeats a value")
+        axes[name] = parsed
     return axes
+
+
+# A sweep's runs live in one process: refuse before building them past this many.
+MAX_RUNS = 20_000
+
+
+def check_size(sweep: SweepConfig, axes: dict[str, list]) -> int:
+    """The number of runs, refused (before any is built) when too many or, on a CPU,
+    when their buffers cannot fit the host's memory."""
+    count = math.prod(len(values) for values in axes.values()) * sweep.seeds
+    if count > MAX_RUNS:
+        raise ConfigError(
+            f"the sweep has {count:,} runs (grid × seeds), more than the {MAX_RUNS:,} one "
+            "process can track; split it into several sweeps"
+        )
+    if not cuda_plugin_installed():  # the devices are this host's CPUs: buffers use its RAM
+        need = count * base_buffer_bytes(sweep.base)
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        if need > 0.8 * have:
+            raise ConfigError(
+                f"the sweep's {count:,} replay buffers need up to {need / 2**30:.1f} GiB, more "
+                f"than 80% of this machine's {have / 2**30:.1f} GiB: run fewer runs (seeds, "
+                "grid values) or lower --buffer-capacity"
+            )
+    return count
+
+
+# float32 values stored per transition (observation, action, a relabelled goal), at most,
+# over every registered env; a test checks each env against it. A bound, so that the
+# size check needs no env built (building one would start a JAX backend).
+MAX_FLOATS_PER_TRANSITION = 32
+
+
+def base_buffer_bytes(base: TrainConfig) -> int:
+    """An upper bound on the bytes of one run's replay buffer."""
+    return 4 * MAX_FLOATS_PER_TRANSITION * base.buffer_capacity
 
 
 def expand(sweep: SweepConfig) -> list[TrainConfig]:
@@ -75,6 +150,7 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
     if sweep.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
     axes = parse_grid(sweep.grid)
+    check_size(sweep, axes)
     runs = []
     for values in itertools.product(*axes.values()):
         for offset in range(sweep.seeds):
@@ -88,13 +164,15 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
     return runs
 
 
-PROGRAM_KEY = ("env", "relabel", "control", "hidden_dtype", "strategy", "k")
+PROGRAM_KEY = (*STATIC, *static_in_insert_mode())
 
 
 def static_key(run: TrainConfig) -> tuple:
     """Runs with equal keys share one compiled program."""
-    key = (run.env, run.relabel, run.control, run.hidden_dtype)
-    return key + ((run.strategy, run.k) if run.relabel == "insert" else ())
+    key = tuple(getattr(run, name) for name in STATIC)
+    if run.relabel == "insert":
+        key += tuple(getattr(run, name) for name in static_in_insert_mode())
+    return key
 
 
 def group_runs(runs: list[TrainConfig]) -> dict[tuple, list[int]]:

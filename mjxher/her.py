@@ -37,6 +37,8 @@ import jax.numpy as jnp
 
 STRATEGIES = ("none", "final", "kfinal", "future", "episode", "random")
 NONE, FINAL, KFINAL, FUTURE, EPISODE, RANDOM = range(len(STRATEGIES))
+# Strategies whose share of relabelled transitions (or count of copies) is set by k.
+STRATEGIES_WITH_K = ("kfinal", "future", "episode", "random")
 RelabelMode = Literal["sample", "insert"]
 RELABEL_MODES = get_args(RelabelMode)
 

@@ -6,7 +6,7 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
-from mjxher import normalizer
+from mjxher import her, normalizer
 from mjxher.buffer import EpisodeBuffer, EpisodeBufferState
 from mjxher.config import HParams, TrainConfig
 from mjxher.relabel import sample_transitions, store_episodes
@@ -71,9 +71,7 @@ class Trainer:
         key, rollout_key, store_key, update_key = jax.random.split(state.key, 4)
         policy = lambda obs, k: self.sac.act(state.sac, obs, k)  # noqa: E731
         obs, actions = rollout(self.env, policy, rollout_key, cfg.episodes, cfg.steps)
-        buffer = store_episodes(
-            self.env, self.buffer, state.buffer, obs, actions, store_key, hp.strategy
-        )
+        buffer = self.store(state.buffer, obs, actions, store_key)
         sac_state = state.sac.replace(normalizer=self.updated_normalizer(state.sac, obs))
 
         def update(sac_state, key):
@@ -90,6 +88,21 @@ class Trainer:
         train = episode_metrics(self.env, obs, hp.threshold, hp.dense)
         metrics["train_success_rate"] = train["success_rate"]
         return state.replace(sac=sac_state, buffer=buffer, key=key), metrics
+
+    def store(self, buffer: EpisodeBufferState, obs, actions, key: jax.Array):
+        """Add a cycle's episodes; in insert mode with their hindsight copies, drawn by the
+        strategy that the buffer's copy count was built for (a compiled-in constant)."""
+        strategy = jnp.int32(her.strategy_id(self.config.strategy))
+        return store_episodes(self.env, self.buffer, buffer, obs, actions, key, strategy)
+
+    def check_hparams(self, hp: HParams) -> None:
+        """Refuse traced strategy or k in insert mode, where both are compiled in."""
+        if self.config.relabel == "insert" and (hp.strategy is not None or hp.k is not None):
+            raise ValueError(
+                "in insert mode the strategy and k are compiled in (they set the copies "
+                f"stored per transition: {self.config.copies}); build HParams with "
+                "TrainConfig.hparams(), which leaves them out, and one Trainer per strategy and k"
+            )
 
     def sample(self, buffer: EpisodeBufferState, key: jax.Array, hp: HParams):
         """One training batch from the buffer, relabelled with this run's strategy and k."""
@@ -118,6 +131,7 @@ class Trainer:
 
     def epoch(self, state: TrainState, hp: HParams):
         """One epoch: `cycles` cycles in a scan, then the evaluation."""
+        self.check_hparams(hp)
         state, metrics = jax.lax.scan(
             lambda s, _: self.cycle(s, hp), state, None, length=self.config.cycles
         )

@@ -36,6 +36,8 @@ def test_help_documents_every_option():
         (["--batch-size", "4096", "--buffer-capacity", "1000"], "larger than the buffer"),
         (["--gamma", "1.5"], "--gamma must be in"),
         (["--relabel", "insert", "--k", "8", "--buffer-capacity", "5000"], "cannot hold one cycle"),
+        (["--learning-rate", "inf"], "--learning-rate must be finite"),
+        (["--strategy", "kfinal", "--k", "0"], "relabels nothing"),
     ],
 )
 def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):

@@ -1,0 +1,142 @@
+"""Settings: bad values refused before anything is built, and the one static/traced split."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from envs import ENV_NAMES, make_env
+from mjxher import grid
+from mjxher.config import PROGRAM, TRACED, ConfigError, HParams, TrainConfig, settings_of_role
+from mjxher.grid import SweepConfig, expand, parse_grid, static_key
+from mjxher.presets import QUICK, REPORT
+from mjxher.trainer import Trainer
+
+TINY = dict(env="reacher-analytic", cycles=2, episodes=2, updates=2, eval_episodes=4,
+            batch_size=32, buffer_capacity=2000, hidden_sizes=(32, 32))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        ({"learning_rate": float("inf")}, "--learning-rate must be finite"),
+        ({"alpha": float("inf")}, "--alpha must be finite"),
+        ({"threshold": float("inf")}, "--threshold must be finite"),
+        ({"learn_alpha": True, "target_entropy": float("nan")}, "--target-entropy must be finite"),
+        ({"learning_rate": float("nan")}, "--learning-rate must be finite"),
+    ],
+)
+def test_infinite_and_nan_settings_are_refused(settings, message):
+    with pytest.raises(ConfigError, match=message):
+        TrainConfig(**settings).validate()
+
+
+@pytest.mark.parametrize("strategy", ["kfinal", "future", "episode", "random"])
+def test_k_zero_is_refused_where_k_sets_the_relabelling(strategy):
+    with pytest.raises(ConfigError, match="relabels nothing"):
+        TrainConfig(strategy=strategy, k=0).validate()
+
+
+@pytest.mark.parametrize("strategy", ["none", "final"])
+def test_k_zero_is_accepted_where_k_is_not_used(strategy):
+    TrainConfig(strategy=strategy, k=0).validate()
+
+
+def test_a_grid_axis_named_twice_is_refused():
+    with pytest.raises(ConfigError, match="names k twice"):
+        parse_grid(("k=1,2", "k=4"))
+    with pytest.raises(ConfigError, match="repeats a value"):
+        parse_grid(("k=1,1",))
+
+
+def test_flags_parse_as_true_and_false_in_a_grid():
+    assert parse_grid(("normalize_observations=true,False",)) == {
+        "normalize_observations": [True, False]
+    }
+    with pytest.raises(ConfigError, match="true/false"):
+        parse_grid(("normalize_observations=yes",))
+
+
+def _count_validations(monkeypatch) -> list:
+    calls = []
+    original = TrainConfig.validate
+    monkeypatch.setattr(TrainConfig, "validate", lambda self: calls.append(1) or original(self))
+    return calls
+
+
+def test_a_huge_sweep_is_refused_before_any_run_is_built(monkeypatch):
+    calls = _count_validations(monkeypatch)
+    with pytest.raises(ConfigError, match="100,000 runs"):
+        expand(SweepConfig(seeds=100_000))
+    assert calls == []
+
+
+def test_a_sweep_whose_buffers_exceed_host_memory_is_refused_on_a_cpu(monkeypatch):
+    calls = _count_validations(monkeypatch)
+    # 10,000 buffers of 10^6 transitions: over a terabyte, more than any CI machine has
+    with pytest.raises(ConfigError, match="replay buffers need up to"):
+        expand(SweepConfig(seeds=10_000))
+    assert calls == []
+    assert len(expand(SweepConfig(base=TrainConfig(buffer_capacity=10_000), seeds=3))) == 3
+
+
+def test_every_env_stores_at_most_the_bound_the_size_check_assumes():
+    for name in ENV_NAMES:
+        env = make_env(name)
+        floats = env.observation_size + env.action_size + env.goal_size
+        assert floats <= grid.MAX_FLOATS_PER_TRANSITION, name
+
+
+def test_hparams_hold_exactly_the_settings_declared_traced():
+    names = {f.name for f in dataclasses.fields(HParams)}
+    declared = {"dense" if name == "reward" else name for name in settings_of_role(TRACED)}
+    assert names == declared
+    assert set(grid.TRACED) == set(settings_of_role(TRACED))
+    assert set(grid.STATIC) == set(settings_of_role(PROGRAM))
+
+
+@pytest.mark.parametrize(
+    "name, a, b",
+    [("env", "reacher", "reacher-analytic"), ("control", "ee", "joints"),
+     ("relabel", "sample", "insert"), ("hidden_dtype", "float32", "bfloat16"),
+     ("normalize_observations", True, False)],
+)  # fmt: skip
+def test_every_program_setting_splits_programs(name, a, b):
+    assert set(grid.STATIC) == {"env", "control", "relabel", "hidden_dtype",
+                                "normalize_observations"}  # fmt: skip
+    base = TrainConfig()
+    runs = [dataclasses.replace(base, **{name: value}) for value in (a, b)]
+    assert static_key(runs[0]) != static_key(runs[1])
+
+
+@pytest.mark.parametrize("name, value", [("k", 8), ("strategy", "final"), ("alpha", 0.1)])
+def test_traced_settings_share_a_program_in_sample_mode_only_where_they_are_traced(name, value):
+    other = dataclasses.replace(TrainConfig(), **{name: value})
+    assert static_key(other) == static_key(TrainConfig())
+    insert = dataclasses.replace(TrainConfig(relabel="insert"), **{name: value})
+    split = name in ("k", "strategy")  # they set the copies stored in insert mode
+    assert (static_key(insert) != static_key(TrainConfig(relabel="insert"))) == split
+
+
+def test_insert_mode_keeps_strategy_and_k_out_of_the_traced_settings():
+    hp = TrainConfig(relabel="insert").hparams()
+    assert hp.strategy is None and hp.k is None
+    assert TrainConfig().hparams().strategy is not None
+
+
+def test_an_insert_mode_trainer_refuses_traced_strategies_even_under_vmap():
+    trainer = Trainer(TrainConfig(relabel="insert", strategy="kfinal", **TINY))
+    traced = TrainConfig(strategy="future", **TINY).hparams()
+    with pytest.raises(ValueError, match="compiled in"):
+        trainer.epoch(None, traced)
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), traced, traced)
+    with pytest.raises(ValueError, match="compiled in"):
+        jax.vmap(trainer.epoch, in_axes=(None, 0))(None, stacked)
+
+
+def test_report_is_the_reports_algorithm_and_quick_keeps_the_improvements():
+    assert REPORT.relabel == "insert" and not REPORT.normalize_observations
+    assert (REPORT.epochs, REPORT.eval_episodes, REPORT.k, REPORT.strategy) == (40, 500, 4, "future")
+    assert QUICK.relabel == "sample" and QUICK.normalize_observations
+    assert dataclasses.replace(QUICK, epochs=40, eval_episodes=500) == TrainConfig()
