@@ -36,6 +36,9 @@ def update(state: NormalizerState, x: jax.Array) -> NormalizerState:
 
 
 def normalize(state: NormalizerState, x: jax.Array) -> jax.Array:
+    """`x` standardised and clipped; before any data, the identity (mean 0, std 1), as in
+    OpenAI's HER: a std of EPS would scale the first rollout's inputs by 100."""
     std = jnp.sqrt(state.m2 / jnp.maximum(state.count, 1.0) + EPS**2)
+    std = jnp.where(state.count > 0, std, 1.0)
     x = jnp.clip(x, -CLIP_RAW, CLIP_RAW)
     return jnp.clip((x - state.mean) / std, -CLIP_NORMALIZED, CLIP_NORMALIZED)

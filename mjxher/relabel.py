@@ -108,3 +108,24 @@ def sample_transitions(
         next_obs=env.replace_goal(next_obs, goal),
         relabelled=relabelled,
     )
+
+
+def relabelled_episodes(
+    env: GoalEnv,
+    obs: jax.Array,
+    key: jax.Array,
+    strategy: jax.Array,
+    probability: jax.Array,
+) -> jax.Array:
+    """Episodes `[n, T + 1, obs]` as training will see their observations `[n, T, obs]`:
+    each goal replaced with `probability` by one that `strategy` draws among these episodes."""
+    n, T = obs.shape[0], obs.shape[1] - 1
+    relabel_key, time_key, episode_key = jax.random.split(key, 3)
+    t = jnp.broadcast_to(jnp.arange(T), (n, T))
+    episode = jnp.broadcast_to(jnp.arange(n)[:, None], (n, T))
+    goal_t = her.goal_time_index(time_key, strategy, t, T)
+    goal_episode = her.goal_episode_index(episode_key, strategy, episode, jnp.int32(n))
+    hindsight = env.achieved_goal(obs[goal_episode, goal_t])
+    relabelled = jax.random.uniform(relabel_key, (n, T)) < probability
+    goal = jnp.where(relabelled[..., None], hindsight, env.desired_goal(obs[:, :T]))
+    return env.replace_goal(obs[:, :T], goal)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from mjxher import her, normalizer
 from mjxher.buffer import EpisodeBuffer, EpisodeBufferState
 from mjxher.config import HParams, TrainConfig
-from mjxher.relabel import sample_transitions, store_episodes
+from mjxher.relabel import relabelled_episodes, sample_transitions, store_episodes
 from mjxher.rollout import episode_metrics, rollout
 from mjxher.sac import SAC, SACState
 
@@ -72,7 +72,9 @@ class Trainer:
         policy = lambda obs, k: self.sac.act(state.sac, obs, k)  # noqa: E731
         obs, actions = rollout(self.env, policy, rollout_key, cfg.episodes, cfg.steps)
         buffer = self.store(state.buffer, obs, actions, store_key)
-        sac_state = state.sac.replace(normalizer=self.updated_normalizer(state.sac, obs))
+        sac_state = state.sac.replace(
+            normalizer=self.updated_normalizer(state.sac, obs, store_key, hp)
+        )
 
         def update(sac_state, key):
             sample_key, step_key = jax.random.split(key)
@@ -111,14 +113,18 @@ class Trainer:
             hp.strategy, hp.k, hp.threshold, hp.dense,
         )  # fmt: skip
 
-    def updated_normalizer(self, sac_state, obs: jax.Array):
-        """Input statistics with this cycle's episodes, under their own and hindsight goals."""
-        final_goal = self.env.achieved_goal(obs[:, -1:])
-        hindsight = self.env.replace_goal(
-            obs, jnp.broadcast_to(final_goal, obs.shape[:2] + final_goal.shape[-1:])
-        )
-        both = jnp.concatenate([obs, hindsight], axis=1)
-        return normalizer.update(sac_state.normalizer, both)
+    def updated_normalizer(self, sac_state, obs: jax.Array, key: jax.Array, hp: HParams):
+        """Input statistics with this cycle's episodes, their goals relabelled as training
+        relabels them: by the run's strategy, in the share of hindsight goals it samples."""
+        cfg = self.config
+        if cfg.relabel == "insert":
+            strategy = jnp.int32(her.strategy_id(cfg.strategy))
+            probability = jnp.float32(cfg.copies / (1 + cfg.copies))
+        else:
+            strategy, probability = hp.strategy, her.relabel_probability(hp.strategy, hp.k)
+        key = jax.random.fold_in(key, 1)  # not the draw that stored the copies
+        inputs = relabelled_episodes(self.env, obs, key, strategy, probability)
+        return normalizer.update(sac_state.normalizer, inputs)
 
     def evaluate(self, sac_state: SACState, key: jax.Array, hp: HParams) -> dict:
         """`eval_episodes` deterministic episodes (actions tanh(mu)) in parallel."""
