@@ -41,8 +41,10 @@ run() {  # run NAME LIMIT COMMAND...: the command's output in OUT_DIR/NAME.log
 # (no checkpoints) as one tar file.
 experiments() {  # experiments NAME FILE [OPTIONS] ...: one sweep each, all at once
   export XLA_PYTHON_CLIENT_PREALLOCATE=false
-  if command -v nvidia-cuda-mps-control >/dev/null && [[ ! -e /tmp/mps-started ]]; then
-    nvidia-cuda-mps-control -d && touch /tmp/mps-started && echo "MPS started"
+  if command -v nvidia-cuda-mps-control >/dev/null && [[ ! -e /tmp/mps-tried ]]; then
+    touch /tmp/mps-tried
+    if nvidia-cuda-mps-control -d && python -c "import jax; jax.numpy.ones(1).block_until_ready()"
+    then echo "MPS on"; else echo quit | nvidia-cuda-mps-control; echo "MPS off"; fi
   fi
   local job name args
   for job in "$@"; do
