@@ -18,6 +18,7 @@ import tyro
 from mjxher.config import ConfigError, TrainConfig
 from mjxher.experiment_file import expand_experiment_files
 from mjxher.grid import SweepConfig
+from mjxher.plot import PlotConfig
 from mjxher.presets import QUICK, REPORT
 
 Command = (
@@ -49,6 +50,14 @@ Command = (
             "experiment file (`sweep experiments/exp1_panda_report.toml`) gives its options.",
         ),
     ]
+    | Annotated[
+        PlotConfig,
+        tyro.conf.subcommand(
+            "plot",
+            description="Success rate and return per epoch of run and sweep folders, one "
+            "line per setup with its min-max band over seeds (`plot DIR ... --out fig.png`).",
+        ),
+    ]
 )
 
 
@@ -63,6 +72,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
     try:
+        if isinstance(config, PlotConfig):
+            from mjxher.plot import plot
+
+            print(f"wrote {plot(config)}")
+            return 0
         if isinstance(config, SweepConfig):
             return sweep_main(config)
         config.validate()
