@@ -15,6 +15,7 @@ from typing import Annotated
 
 import tyro
 
+from mjxher import compile_cache
 from mjxher.config import ConfigError, TrainConfig
 from mjxher.experiment_file import expand_experiment_files
 from mjxher.grid import SweepConfig
@@ -71,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
+    compile_cache.enable()
     try:
         if isinstance(config, PlotConfig):
             from mjxher.plot import plot

@@ -15,8 +15,12 @@ def reacher():
 def compilation_cache(tmp_path_factory):
     """A persistent XLA cache for the session: identical programs (a resumed run, a
     sweep row's single-run twin) compile once. MJX programs take a minute on 2 cores."""
+    import os
+
     import jax
 
-    jax.config.update("jax_compilation_cache_dir", str(tmp_path_factory.mktemp("xla_cache")))
+    cache = str(tmp_path_factory.mktemp("xla_cache"))
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = cache  # train.py subprocesses: this one, not ~/.cache
+    jax.config.update("jax_compilation_cache_dir", cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
