@@ -17,7 +17,9 @@ import tyro
 
 from mjxher import compile_cache
 from mjxher.config import ConfigError, TrainConfig
+from mjxher.evaluate import EvalConfig
 from mjxher.experiment_file import expand_experiment_files
+from mjxher.export import ExportConfig
 from mjxher.grid import SweepConfig
 from mjxher.plot import PlotConfig
 from mjxher.presets import QUICK, REPORT
@@ -59,6 +61,22 @@ Command = (
             "line per setup with its min-max band over seeds (`plot DIR ... --out fig.png`).",
         ),
     ]
+    | Annotated[
+        EvalConfig,
+        tyro.conf.subcommand(
+            "eval",
+            description="Deterministic episodes of a trained run's checkpoint: success rate and "
+            "average return (`eval RUN_DIR [--epoch E] [--run I] [--video FILE.gif]`).",
+        ),
+    ]
+    | Annotated[
+        ExportConfig,
+        tyro.conf.subcommand(
+            "export",
+            description="A trained run's policy as plain arrays with its input layout, for "
+            "mjxher.policy's NumPy forward pass (`export RUN_DIR --out policy.npz`).",
+        ),
+    ]
 )
 
 
@@ -79,6 +97,14 @@ def main(argv: list[str] | None = None) -> int:
 
             print(f"wrote {plot(config)}")
             return 0
+        if isinstance(config, EvalConfig):
+            from mjxher.evaluate import main as eval_main
+
+            return eval_main(config)
+        if isinstance(config, ExportConfig):
+            from mjxher.export import main as export_main
+
+            return export_main(config)
         if isinstance(config, SweepConfig):
             return sweep_main(config)
         config.validate()

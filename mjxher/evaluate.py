@@ -1,0 +1,315 @@
+"""`train.py eval`: deterministic episodes of a checkpointed policy, as training evaluates.
+
+A run directory holds `config.json` and `checkpoints/<epoch>/`; a sweep directory
+holds `sweep.json` and `checkpoints/program-<i>/<epoch>/`, each program's state
+stacked over its runs. Only the actor and the observation normaliser are read
+from a checkpoint (the buffer and the optimizers are skipped), so a large sweep's
+checkpoint restores in little memory.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import tyro
+
+from mjxher import normalizer
+from mjxher.config import ConfigError, TrainConfig
+from mjxher.grid import group_runs
+
+if TYPE_CHECKING:
+    from mjxher.sac import SACState
+
+# The parts of a saved TrainState that a policy needs, as paths of dict keys.
+ACTOR, NORMALIZER = ("sac", "actor_params"), ("sac", "normalizer")
+
+
+def config_from_json(saved: dict) -> TrainConfig:
+    """The TrainConfig that `mjxher.run.config_to_json` wrote (unknown keys are ignored)."""
+    fields = {field.name for field in dataclasses.fields(TrainConfig)}
+    settings = {name: value for name, value in saved.items() if name in fields}
+    if "out_dir" in settings:
+        settings["out_dir"] = Path(settings["out_dir"])
+    if "hidden_sizes" in settings:
+        settings["hidden_sizes"] = tuple(settings["hidden_sizes"])
+    return TrainConfig(**settings)
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One trained run: its settings and where its checkpoints are."""
+
+    config: TrainConfig
+    checkpoints: Path
+    label: str  # the run directory, or the sweep directory and the run's index
+    position: int | None = None  # its index along the program's runs axis (sweeps)
+    index: int | None = None  # its index in the sweep
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ConfigError(f"cannot read {path}: {error}") from None
+
+
+def sweep_runs(sweep_dir: Path) -> list[Run]:
+    """Every run of a sweep directory, with its program's checkpoints and its position."""
+    saved = _read_json(sweep_dir / "sweep.json")
+    base = config_from_json(saved["base"])
+    configs = [dataclasses.replace(base, **settings) for settings in saved["runs"]]
+    runs = [None] * len(configs)
+    # The programs in the order mjxher.sweep numbers them (the grid's group order).
+    for number, indices in enumerate(group_runs(configs).values()):
+        for position, index in enumerate(indices):
+            runs[index] = Run(
+                config=configs[index],
+                checkpoints=sweep_dir / "checkpoints" / f"program-{number}",
+                label=f"{sweep_dir} run {index}",
+                position=position,
+                index=index,
+            )
+    return runs
+
+
+def find_run(run_dir: Path, run: int | None = None) -> Run:
+    """The run in `run_dir` (a run directory, or a sweep directory with `run`)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"{run_dir} is not a directory")
+    if (run_dir / "sweep.json").exists():
+        runs = sweep_runs(run_dir)
+        if run is None:
+            raise ConfigError(f"{run_dir} is a sweep of {len(runs)} runs: choose one with --run I")
+        if not 0 <= run < len(runs):
+            raise ConfigError(f"--run {run}: the sweep has runs 0 to {len(runs) - 1}")
+        return runs[run]
+    if not (run_dir / "config.json").exists():
+        raise ConfigError(f"{run_dir} is neither a run directory (config.json) nor a sweep "
+                          "directory (sweep.json)")  # fmt: skip
+    if run is not None:
+        raise ConfigError(f"--run applies to sweep directories; {run_dir} is a single run")
+    config = config_from_json(_read_json(run_dir / "config.json"))
+    return Run(config=config, checkpoints=run_dir / "checkpoints", label=str(run_dir))
+
+
+def saved_epochs(checkpoints: Path) -> list[int]:
+    """The epochs that have a finished checkpoint in `checkpoints`, oldest first."""
+    import orbax.checkpoint as ocp
+
+    if not checkpoints.is_dir():
+        return []
+    manager = ocp.CheckpointManager(
+        checkpoints.absolute(), options=ocp.CheckpointManagerOptions(read_only=True)
+    )
+    try:
+        return sorted(manager.all_steps())
+    finally:
+        manager.close()
+
+
+def _at(tree, path):
+    for key in path:
+        tree = tree[key]
+    return tree
+
+
+@dataclasses.dataclass(frozen=True)
+class RestoredPolicy:
+    """A run's actor parameters and normaliser statistics at one checkpointed epoch."""
+
+    run: Run
+    epoch: int
+    actor_params: dict
+    obs_stats: dict  # count, mean, m2
+
+    def sac_state(self) -> SACState:
+        """A SACState with what `SAC.act` reads (the actor and normaliser), no optimizers."""
+        from mjxher.sac import SACState
+
+        stats = jax.tree.map(jnp.asarray, self.obs_stats)
+        return SACState(
+            actor_params=jax.tree.map(jnp.asarray, self.actor_params),
+            critic_params=None, target_critic_params=None, log_alpha=None,
+            actor_opt_state=None, critic_opt_state=None, alpha_opt_state=None,
+            normalizer=normalizer.NormalizerState(stats["count"], stats["mean"], stats["m2"]),
+        )  # fmt: skip
+
+    def provenance(self) -> dict:
+        return {"run": self.run.label, "epoch": self.epoch, "sweep_run": self.run.index,
+                "config": json.loads(json.dumps(dataclasses.asdict(self.run.config),
+                                                default=str))}  # fmt: skip
+
+
+def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
+    """The actor and normaliser of `run` at `epoch` (default: the last checkpointed)."""
+    import orbax.checkpoint as ocp
+
+    epochs = saved_epochs(run.checkpoints)
+    if not epochs:
+        raise ConfigError(f"{run.label} has no checkpoint (nothing under {run.checkpoints}); "
+                          "train it with checkpoints on")  # fmt: skip
+    if epoch is None:
+        epoch = epochs[-1]
+    elif epoch not in epochs:
+        raise ConfigError(f"--epoch {epoch}: {run.label} has checkpoints of epochs "
+                          f"{', '.join(map(str, epochs))}")  # fmt: skip
+    manager = ocp.CheckpointManager(
+        run.checkpoints.absolute(),
+        item_handlers=ocp.PyTreeCheckpointHandler(),
+        options=ocp.CheckpointManagerOptions(read_only=True),
+    )
+    try:
+        metadata = manager.item_metadata(epoch)
+        # Only the actor and the normaliser: the buffer and optimizers stay on disk.
+        wanted = {"sac": {name: metadata["sac"][name] for name in ("actor_params", "normalizer")}}
+        device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+        like = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device),
+                            wanted)  # fmt: skip
+        restore_args = jax.tree.map(lambda _: ocp.ArrayRestoreArgs(sharding=device), wanted)
+        restored = manager.restore(epoch, args=ocp.args.PyTreeRestore(
+            item=like, restore_args=restore_args, partial_restore=True))  # fmt: skip
+    except Exception as error:  # orbax and TensorStore raise plain exceptions
+        cause = str(error).splitlines()[0][:200] if str(error) else type(error).__name__
+        raise ConfigError(f"{run.checkpoints / str(epoch)} cannot be read: {cause}") from None
+    finally:
+        manager.close()
+    actor, stats = _at(restored, ACTOR), _at(restored, NORMALIZER)
+    if run.position is not None:  # a sweep program's state, stacked over its runs
+        actor, stats = jax.tree.map(lambda x: x[run.position], (actor, stats))
+    to_numpy = lambda tree: jax.tree.map(np.asarray, tree)  # noqa: E731
+    return RestoredPolicy(run, epoch, to_numpy(actor), to_numpy(stats))
+
+
+class Evaluator:
+    """Training's evaluation (`Trainer.evaluate`) compiled once for runs that share their
+    static settings; the threshold and reward type come in with each run's HParams."""
+
+    def __init__(self, episodes: int = 500, seed: int = 0):
+        self.episodes, self.seed = episodes, seed
+        self._compiled: dict[tuple, tuple] = {}
+
+    def __call__(self, policy: RestoredPolicy) -> dict:
+        """Success rate, mean return and final distance of deterministic episodes
+        (actions tanh(mu)) from resets drawn with the seed."""
+        from mjxher.trainer import Trainer
+
+        config = dataclasses.replace(policy.run.config, eval_episodes=self.episodes)
+        # What Trainer.evaluate compiles in: the env, its control, the networks, the length.
+        key = (config.env, config.control, tuple(config.hidden_sizes), config.hidden_dtype,
+               config.normalize_observations, config.steps)  # fmt: skip
+        if key not in self._compiled:
+            self._compiled[key] = jax.jit(Trainer(config).evaluate)
+        metrics = self._compiled[key](
+            policy.sac_state(), jax.random.PRNGKey(self.seed), config.hparams()
+        )
+        return {name.removeprefix("eval_"): float(value) for name, value in metrics.items()}
+
+
+def evaluate(policy: RestoredPolicy, episodes: int = 500, seed: int = 0) -> dict:
+    """`episodes` deterministic episodes of `policy`, as training evaluates an epoch."""
+    return Evaluator(episodes, seed)(policy)
+
+
+def trained_success(run: Run, epoch: int) -> float | None:
+    """The success rate that training's own evaluation measured after `epoch`, if logged."""
+    from mjxher.run import read_history
+    from mjxher.sweep_tables import read_rows
+
+    if run.index is None:
+        rows = read_history(run.checkpoints.parent)
+        match = [row for row in rows if int(row["epoch"]) == epoch]
+    else:
+        path = run.checkpoints.parents[1] / "results.csv"
+        rows = read_rows(path) if path.exists() else []
+        match = [r for r in rows if int(r["run"]) == run.index and int(r["epoch"]) == epoch]
+    return float(match[-1]["eval_success_rate"]) if match else None
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalConfig:
+    """Deterministic episodes of a checkpointed policy: success rate and average return."""
+
+    run_dir: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="RUN_DIR")]
+    """A run directory (config.json, checkpoints/) or a sweep directory (sweep.json)."""
+    epoch: int | None = None
+    """The checkpointed epoch to evaluate (default: the last)."""
+    run: int | None = None
+    """In a sweep directory: the run to evaluate (default: every run, into a CSV)."""
+    episodes: int = 500
+    """Deterministic evaluation episodes, run in parallel."""
+    seed: int = 0
+    """Seed of the evaluation's resets."""
+    csv: Path | None = None
+    """Where a whole sweep's results go (default: RUN_DIR/eval-epoch<E>.csv)."""
+    video: Path | None = None
+    """Also render episodes into this .gif or .mp4 (MuJoCo's renderer; set MUJOCO_GL=egl,
+    or osmesa, on a machine without a display)."""
+    video_episodes: int = 3
+    """Episodes in the video."""
+    video_size: tuple[int, int] = (320, 320)
+    """Video frame width and height in pixels."""
+
+
+def _line(label: str, epoch: int, result: dict, trained: float | None) -> str:
+    line = (f"{label}, epoch {epoch}: success {result['success_rate']:.1%}, average return "
+            f"{result['return']:.2f}, final distance {result['final_distance']:.4f}")  # fmt: skip
+    if trained is not None:
+        line += f" (training's evaluation after this epoch: {trained:.1%})"
+    return line
+
+
+def main(config: EvalConfig, print_fn=print) -> int:
+    if config.episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {config.episodes}")
+    if config.video is not None:
+        from mjxher.video import check_video
+
+        check_video(config.video, config.video_episodes, config.video_size)
+    run_dir = Path(config.run_dir)
+    if config.run is None and (run_dir / "sweep.json").exists():
+        if config.video is not None:
+            raise ConfigError("--video renders one run: choose it with --run I")
+        return _evaluate_sweep(config, print_fn)
+    run = find_run(run_dir, config.run)
+    policy = restore_policy(run, config.epoch)
+    result = evaluate(policy, config.episodes, config.seed)
+    print_fn(f"{config.episodes} episodes")
+    print_fn(_line(run.label, policy.epoch, result, trained_success(run, policy.epoch)))
+    if config.video is not None:
+        from mjxher.video import render_episodes, write_video
+
+        frames, fps = render_episodes(policy, config.video_episodes, config.seed,
+                                      config.video_size)  # fmt: skip
+        write_video(config.video, frames, fps)
+        print_fn(f"wrote {config.video}: {config.video_episodes} episodes, {len(frames)} frames")
+    return 0
+
+
+def _evaluate_sweep(config: EvalConfig, print_fn) -> int:
+    runs = sweep_runs(Path(config.run_dir))
+    policies = [restore_policy(run, config.epoch) for run in runs]  # every error first
+    rows, evaluator = [], Evaluator(config.episodes, config.seed)
+    for policy in policies:
+        result = evaluator(policy)
+        trained = trained_success(policy.run, policy.epoch)
+        print_fn(_line(policy.run.label, policy.epoch, result, trained))
+        rows.append({"run": policy.run.index, "epoch": policy.epoch,
+                     "episodes": config.episodes, "seed": config.seed,
+                     **{f"eval_{name}": value for name, value in result.items()},
+                     "trained_eval_success_rate": trained})  # fmt: skip
+    epochs = sorted({row["epoch"] for row in rows})
+    path = config.csv or Path(config.run_dir) / f"eval-epoch{'-'.join(map(str, epochs))}.csv"
+    with open(path, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print_fn(f"wrote {path}")
+    return 0
