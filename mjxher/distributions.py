@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 
-_HALF_LOG_2PI = 0.5 * jnp.log(2.0 * jnp.pi)
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)  # a float: no backend at import
 
 
 def squashed_log_prob(pre_tanh: jax.Array, mu: jax.Array, sigma: jax.Array) -> jax.Array:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import flax.linen as nn
@@ -10,7 +11,9 @@ import jax.numpy as jnp
 
 # Bounds on sigma (log-std in [-20, 2], as SpinningUp's SAC): the softplus head
 # alone can reach 0, and log(0) would turn the log-prob into -inf.
-SIGMA_MIN, SIGMA_MAX = float(jnp.exp(-20.0)), float(jnp.exp(2.0))
+# Plain floats: no module may touch a JAX backend at import (jax.distributed.initialize
+# must come first).
+SIGMA_MIN, SIGMA_MAX = math.exp(-20.0), math.exp(2.0)
 
 
 class MLP(nn.Module):
