@@ -143,9 +143,19 @@ class RestoredPolicy:
         )  # fmt: skip
 
     def provenance(self) -> dict:
-        return {"run": self.run.label, "epoch": self.epoch, "sweep_run": self.run.index,
-                "config": json.loads(json.dumps(dataclasses.asdict(self.run.config),
-                                                default=str))}  # fmt: skip
+        """Which run and epoch, its settings, and where and from which commit it trained."""
+        from mjxher.provenance import RUNNING_COMMIT
+
+        folder = self.run.checkpoints.parent if self.run.index is None else (
+            self.run.checkpoints.parents[1])  # fmt: skip
+        saved = folder / ("summary.json" if self.run.index is None else "sweep.json")
+        trained = json.loads(saved.read_text()) if saved.exists() else {}
+        return {
+            "run": self.run.label, "epoch": self.epoch, "sweep_run": self.run.index,
+            "trained": {key: trained.get(key) for key in ("commit", "date", "device", "jax")},
+            "exported_at_commit": RUNNING_COMMIT,
+            "config": json.loads(json.dumps(dataclasses.asdict(self.run.config), default=str)),
+        }  # fmt: skip
 
 
 def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:

@@ -115,6 +115,27 @@ class NumpyPolicy:
         """The deterministic action tanh(mu) in [-1, 1], for one observation or a batch."""
         return np.tanh(self._features(obs) @ self.mu[0] + self.mu[1])
 
+    def part(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """The observation's slice called `name` (see the layout), `[..., width]`."""
+        for entry in self.layout["observation"]:
+            if entry["name"] == name:
+                start, stop = entry["slice"]
+                return np.asarray(obs)[..., start:stop]
+        raise KeyError(f"the layout has no observation part {name!r}")
+
+    def desired_goal(self, obs: np.ndarray) -> np.ndarray:
+        """The goal written in the observation."""
+        return sum(self.part(obs, name) for name in self.layout["desired_goal"])
+
+    def achieved_goal(self, obs: np.ndarray) -> np.ndarray:
+        """The goal that the state behind the observation achieves (a sum of its parts)."""
+        return sum(self.part(obs, name) for name in self.layout["achieved_goal"])
+
+    def success(self, obs: np.ndarray) -> np.ndarray:
+        """Whether the achieved goal lies within the threshold of the desired one."""
+        distance = np.linalg.norm(self.achieved_goal(obs) - self.desired_goal(obs), axis=-1)
+        return distance < self.layout["threshold"]
+
     def observation(self, **parts: np.ndarray) -> np.ndarray:
         """An observation assembled from its named parts (the layout's names)."""
         entries = self.layout["observation"]
