@@ -1,4 +1,4 @@
-"""Issue 5's targets, met or not, read from the files that `reproduce.sh targets` wrote.
+"""The throughput targets, met or not, read from the files that `reproduce.sh targets` wrote.
 
     python benchmarks/targets.py OUT_DIR
     python benchmarks/targets.py OUT_DIR --sweep other/precision-bfloat16.json
