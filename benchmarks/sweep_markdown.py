@@ -1,6 +1,7 @@
 """Markdown tables of a finished (or stopped) sweep, for docs/, from the files it wrote.
 
     python benchmarks/sweep_markdown.py runs/kablation
+    python benchmarks/sweep_markdown.py runs/exp2_reacher_report-*   # one experiment's parts
 
 Prints three tables: each setup's summary over seeds (final and best success, first
 epoch at 90%), the mean success rate of each setup per epoch, and each compiled
@@ -8,6 +9,7 @@ program's compile time and seconds per epoch (`--per-seed`: also every seed's su
 rate per setup and epoch). Only the settings that differ between
 setups are shown as columns. The summary is computed from results.csv as the sweep
 computes summary.csv, so a sweep killed before writing its summary still has one.
+Several folders (one experiment run as several sweeps) are read as one sweep.
 """
 
 from __future__ import annotations
@@ -27,8 +29,8 @@ SUMMARY_METRICS = ["seeds", "final_success_mean", "final_success_min", "final_su
 
 @dataclasses.dataclass(frozen=True)
 class Args:
-    sweep_dir: tyro.conf.Positional[Path]
-    """A sweep's directory (holds results.csv and, once the sweep ended, timings.json)."""
+    sweep_dirs: tyro.conf.Positional[tuple[Path, ...]]
+    """Sweep directories (each holds results.csv and, once it ended, timings.json)."""
     per_seed: bool = False
     """Also print every seed's success rate per setup and epoch, with the epoch's seconds."""
 
@@ -113,22 +115,31 @@ def _round(value) -> str:
     return "-" if value is None else f"{value:.2f}" if isinstance(value, float) else str(value)
 
 
+def read_sweeps(folders: tuple[Path, ...]) -> tuple[list[dict], list[dict]]:
+    """The rows and program timings of one or more sweep folders, run ids kept distinct."""
+    results, timings = [], []
+    for folder in folders:
+        path = folder / "results.csv"
+        if not path.exists():
+            raise SystemExit(f"{path} not found: no epoch of this sweep has finished")
+        results += [{**row, "run": f"{folder.name}:{row['run']}"} for row in read_rows(path)]
+        if (folder / "timings.json").exists():
+            timings += json.loads((folder / "timings.json").read_text())
+        else:
+            print(f"(no timings.json in {folder}: the sweep was killed before writing it)")
+    return results, timings
+
+
 def main(args: Args) -> None:
-    results_path = args.sweep_dir / "results.csv"
-    if not results_path.exists():
-        raise SystemExit(f"{results_path} not found: no epoch of this sweep has finished")
-    results = read_rows(results_path)
+    results, timings = read_sweeps(args.sweep_dirs)
     summary = summarize_setups(results)
     settings = varying_settings(summary)
     print(summary_table(summary, settings), end="\n\n")
     print(per_epoch_table(results, settings), end="\n\n")
     if args.per_seed:
         print(per_seed_table(results, settings), end="\n\n")
-    timings_path = args.sweep_dir / "timings.json"
-    if timings_path.exists():
-        print(timings_table(json.loads(timings_path.read_text())))
-    else:
-        print(f"(no {timings_path.name}: the sweep was killed before it could write it)")
+    if timings:
+        print(timings_table(timings))
 
 
 if __name__ == "__main__":

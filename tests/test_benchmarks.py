@@ -60,7 +60,7 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
                 "epochs_trained": 1, "seconds_per_epoch": 2.0, "train_s": 2.0}]  # fmt: skip
     (tmp_path / "timings.json").write_text(json.dumps(timings))
 
-    sweep_markdown(Args(tmp_path))
+    sweep_markdown(Args((tmp_path,)))
     summary_table, epochs_table, timings_table = capsys.readouterr().out.strip().split("\n\n")
 
     assert summary_table.splitlines()[0].startswith("| strategy | seeds |")  # env is constant
@@ -72,11 +72,24 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
     assert "| reacher sample | 4 | 12.35 | 2 | 1.50 | 3.00 |" in timings_table
     assert "| reacher insert ee kfinal 4 | 2 | 9.00 | 1 | 2.00 | 2.00 |" in timings_table
 
-    sweep_markdown(Args(tmp_path, per_seed=True))
+    sweep_markdown(Args((tmp_path,), per_seed=True))
     per_seed = capsys.readouterr().out.strip().split("\n\n")[2]
     assert per_seed.splitlines()[0] == "| setup | epoch | seed 0 | seed 1 | s |"
     assert "| strategy=future | 2 | 100.0% | 90.0% | 3.00 |" in per_seed
     assert "| strategy=none | 1 | 0.0% | 20.0% | 1.50 |" in per_seed
+
+
+def test_sweep_markdown_reads_an_experiment_split_over_folders_as_one(tmp_path, capsys):
+    # the same run ids in two folders stay two runs; both strategies appear
+    for strategy, success in (("final", 0.5), ("future", 1.0)):
+        folder = tmp_path / strategy
+        folder.mkdir()
+        rows = [{"run": seed, "strategy": strategy, "seed": seed, "epoch": 1,
+                 "eval_success_rate": success} for seed in (0, 1)]  # fmt: skip
+        write_csv(folder / "results.csv", rows)
+    sweep_markdown(Args((tmp_path / "final", tmp_path / "future")))
+    out = capsys.readouterr().out
+    assert "| final | 2 | 50.0% |" in out and "| future | 2 | 100.0% |" in out
 
 
 def test_sweep_markdown_of_a_killed_sweep_still_shows_its_finished_epochs(tmp_path, capsys):
@@ -85,14 +98,14 @@ def test_sweep_markdown_of_a_killed_sweep_still_shows_its_finished_epochs(tmp_pa
         tmp_path / "results.csv",
         [{"run": 0, "strategy": "future", "seed": 0, "epoch": 1, "eval_success_rate": 0.25}],
     )
-    sweep_markdown(Args(tmp_path))
+    sweep_markdown(Args((tmp_path,)))
     out = capsys.readouterr().out
     assert "| 1 | 25.0% |" in out and "no timings.json" in out
 
 
 def test_sweep_markdown_of_a_directory_without_results_says_so(tmp_path):
     with pytest.raises(SystemExit, match="no epoch of this sweep has finished"):
-        sweep_markdown(Args(tmp_path))
+        sweep_markdown(Args((tmp_path,)))
 
 
 REPRODUCE = Path(__file__).parent.parent / "benchmarks" / "reproduce.sh"
