@@ -74,15 +74,15 @@ case $step in
     experiments "${EXP_PANDA[@]}" ;;
   exp-k)  # experiment 3: k final and future, k in 1..16, 10 seeds, closed-form Reacher
     experiments "exp3_k_study experiments/exp3_k_study.toml" ;;
-  kablation)  # issue 4: 5 strategies x 4 k x 5 seeds, the report's protocol, one program;
+  kablation)  # 5 strategies x 4 k x 5 seeds, the report's protocol, one program;
     # on the closed-form Reacher (MuJoCo's physics; MJX's step would not fit one call)
     run kablation 550 python train.py sweep --env reacher-analytic \
       --grid strategy=final,kfinal,future,episode,random k=1,2,4,8 --seeds 5 --no-checkpoint \
       --out-dir "$out" --name kablation ;;
-  panda)  # issue 3: HER sparse, SAC sparse, SAC dense (and HER dense) x 5 seeds, 40 epochs
+  panda)  # HER sparse, SAC sparse, SAC dense (and HER dense) x 5 seeds, 40 epochs
     run panda 550 python train.py sweep --env panda-reach --grid strategy=future,none \
       reward=sparse,dense --seeds 5 --no-checkpoint --out-dir "$out" --name panda ;;
-  panda-analytic)  # issues 3 and 5: the closed-form Panda's env step, and the experiment
+  panda-analytic)  # the closed-form Panda's env step, and the experiment
     # above on it (MuJoCo's dynamics of the same MJCF, checked against MuJoCo C)
     # 150 s: on an H100 each size compiles in about 15 s; 90 s ended during the 262,144 envs
     run envstep-panda-analytic 150 python benchmarks/env_step.py --env panda-reach-analytic \
@@ -90,13 +90,13 @@ case $step in
     run panda-analytic 300 python train.py sweep --env panda-reach-analytic \
       --grid strategy=future,none reward=sparse,dense --seeds 5 --no-checkpoint \
       --out-dir "$out" --name panda-analytic ;;
-  scaling)  # issue 4: updates/s, env steps/s and s/epoch against the number of runs, on
+  scaling)  # updates/s, env steps/s and s/epoch against the number of runs, on
     # the closed-form Reacher (the trainer's own throughput), then on MJX's
     run scaling-analytic 200 python benchmarks/train_throughput.py --base.env reacher-analytic \
       --runs 1 8 32 128 512 --epochs 1 --compile-threads 5 --out "$out/scaling-analytic"
     run scaling 330 python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 \
       --compile-threads 5 --out "$out/scaling" ;;
-  analytic)  # issue 5: the closed-form Reacher beside MJX's, and one report run on it
+  analytic)  # the closed-form Reacher beside MJX's, and one report run on it
     run envstep-analytic 90 python benchmarks/env_step.py --env reacher-analytic \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-analytic"
     run envstep-mjx 150 python benchmarks/env_step.py --env reacher \
@@ -104,10 +104,10 @@ case $step in
     # one report-protocol run as a user starts it (its TensorBoard folder stays behind)
     run report-analytic 240 python train.py report --env reacher-analytic --no-checkpoint \
       --out-dir "$out" --run-name report-analytic ;;
-  envstep)  # issue 5: env stepping, ours beside brax's reacher, 1k to 256k envs
+  envstep)  # env stepping, ours beside brax's reacher, 1k to 256k envs
     run envstep-reacher 450 python benchmarks/env_step.py --env reacher --brax-peer \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-reacher" ;;
-  flags)  # issue 5: XLA flags against the 16- and 1,024-env Reacher step, one process each
+  flags)  # XLA flags against the 16- and 1,024-env Reacher step, one process each
     for variant in default "command-buffers:$COMMAND_BUFFERS" \
       "no-autotune:--xla_gpu_autotune_level=0"; do
       name=${variant%%:*}
@@ -115,21 +115,21 @@ case $step in
       XLA_FLAGS="$flags" run "flags-$name" 150 python benchmarks/env_step.py --env reacher \
         --batch-sizes 16 1024 --out "$out/flags-$name"
     done ;;
-  train-flags)  # issue 5: XLA command buffers around the scans of one closed-form report run
+  train-flags)  # XLA command buffers around the scans of one closed-form report run
     for variant in default "command-buffers:$COMMAND_BUFFERS"; do
       name=${variant%%:*}
       flags=""; [[ $variant == *:* ]] && flags=${variant#*:}
       XLA_FLAGS="$flags" run "train-flags-$name" 150 python benchmarks/train_throughput.py \
         --base.env reacher-analytic --runs 1 --epochs 3 --out "$out/train-flags-$name"
     done ;;
-  precision)  # issue 5: 512 closed-form runs with float32 hidden layers (TF32 matmuls on an
+  precision)  # 512 closed-form runs with float32 hidden layers (TF32 matmuls on an
     # H100) beside bfloat16 ones; success_mean after two epochs is the learning check
     for dtype in float32 bfloat16; do
       run "precision-$dtype" 150 python benchmarks/train_throughput.py \
         --base.env reacher-analytic --base.hidden-dtype $dtype --runs 512 --epochs 1 \
         --out "$out/precision-$dtype"
     done ;;
-  mjx-epoch)  # issue 5: the MJX Reacher's epoch as train.py report runs it (unvmapped) and
+  mjx-epoch)  # the MJX Reacher's epoch as train.py report runs it (unvmapped) and
     # as a one-run sweep program (vmapped); then, where .old holds an older commit's tree
     # (git archive 4055865 | tar -x -C .old; echo 4055865 > .old/COMMIT; carry .old),
     # that commit's report run, so that a regression shows within one call
@@ -141,10 +141,10 @@ case $step in
       (cd .old && MJXHER_COMMIT=$(cat COMMIT) run report-mjx-old 180 python train.py report \
         --epochs 2 --no-checkpoint --out-dir "$out" --run-name report-mjx-old)
     fi ;;
-  kernels)  # issue 5: kernels and loops per 16-env step
+  kernels)  # kernels and loops per 16-env step
     run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
     run kernels-panda 120 python benchmarks/step_kernels.py --env panda-reach --out "$out/kernels-panda" ;;
-  brax-sac)  # issue 5: one run of ours on both Reachers, then brax's SAC trainer on brax's
+  brax-sac)  # one run of ours on both Reachers, then brax's SAC trainer on brax's
     # reacher, in the same call (docs/BENCHMARKS.md has the CPU's figures)
     # On an H200 the MJX run compiled in 109 s; brax's took 122 and 97 s for 16 and 128 envs.
     run ours-reacher 170 python benchmarks/train_throughput.py --runs 1 --epochs 1 \
@@ -152,14 +152,14 @@ case $step in
     run ours-reacher-analytic 60 python benchmarks/train_throughput.py \
       --base.env reacher-analytic --runs 1 --epochs 1 --out "$out/ours-reacher-analytic"
     run brax-sac 330 python benchmarks/brax_sac.py --num-envs 16 128 1024 --out "$out/brax-sac" ;;
-  brax-sac-1024)  # issue 5: brax's SAC trainer at 1,024 envs alone, which needed more than
+  brax-sac-1024)  # brax's SAC trainer at 1,024 envs alone, which needed more than
     # the 300 s that brax-sac leaves it on an H200
     run brax-sac-1024 540 python benchmarks/brax_sac.py --num-envs 1024 --out "$out/brax-sac-1024" ;;
-  breakdown)  # issue 5: where a report epoch goes, on the closed-form Reacher, then MJX's
+  breakdown)  # where a report epoch goes, on the closed-form Reacher, then MJX's
     run breakdown-analytic 150 python benchmarks/epoch_breakdown.py \
       --config.env reacher-analytic --out "$out/breakdown-analytic"
     run breakdown 300 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
-  targets)  # issue 5's targets on the closed-form Reacher at one commit, in one call: one
+  targets)  # the throughput targets on the closed-form Reacher at one commit, in one call: one
     # report run, the env step beside brax's reacher at every size, 512 bfloat16 runs;
     # then each target's verdict from those files
     run target-report 80 python train.py report --env reacher-analytic --no-checkpoint \
