@@ -1,0 +1,275 @@
+"""How far the Panda's end effector moves per step: panda-gym's PandaReach-v3 beside ours.
+
+    python benchmarks/panda_gym_motion.py            # our two Panda envs, and panda-gym's
+
+For each env, `ee` control:
+(a) saturated actions held from the neutral pose, each axis +1 and -1, for an episode:
+    the ee displacement of every step;
+(b) uniform random actions in [-1, 1]^3 over many episodes: moved / commanded per step,
+    where commanded is the ee target's offset after the z >= 0 clip (both tasks clip
+    it), its mean over all steps and over the steps that start and end at least 3 cm
+    above the table (below that panda-gym's fingers touch its table; our model has no
+    contacts), the largest step, whether anything was NaN;
+(c) panda-gym's random-action states replayed through ours: the same joint angles,
+    joint speeds and action, one step; ours moved / commanded beside panda-gym's on
+    the same states, and how far the two displacements differ.
+panda-gym's figures need `pip install panda-gym==3.0.7` (it brings pybullet), a tool of
+this script, not a dependency of the project; without it the script measures ours only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import json
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import tyro
+
+from envs import make_env
+from mjxher.provenance import ROOT, provenance
+
+ENVS = ("panda-reach", "panda-reach-analytic")
+# The six saturated actions of (a): +x, -x, +y, -y, +z, -z.
+SATURATED = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+TABLE_CLEARANCE = 0.03  # m: panda-gym's fingers touch its table when the ee is lower
+EE_STEP = 0.05  # m per unit action, in both tasks
+EPISODE_LENGTH = 50
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    envs: tuple[str, ...] = ENVS
+    """Our envs to measure."""
+    episodes: int = 1000
+    """Random-action episodes for each of our envs, run as one batch."""
+    panda_gym_episodes: int = 200
+    """Random-action episodes in panda-gym (PyBullet runs them one step at a time)."""
+    replay_episodes: int = 20
+    """Of panda-gym's random episodes, how many to replay through ours, step by step."""
+    panda_gym: bool = True
+    """Measure panda-gym too (needs panda-gym and pybullet installed)."""
+    seed: int = 0
+    """Seed of the random actions (and of our goals, which do not change the motion)."""
+    out_dir: Path | None = None
+    """Where panda_motion.json goes; default docs/results/cpu-<commit>-panda-motion."""
+
+
+def commanded(ee: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """Length of the commanded ee move: target = ee + 0.05 clip(a), its z clipped at 0."""
+    target = ee + EE_STEP * np.clip(action, -1.0, 1.0)
+    target[..., 2] = np.maximum(target[..., 2], 0.0)
+    return np.linalg.norm(target - ee, axis=-1)
+
+
+def motion_summary(ee: np.ndarray, actions: np.ndarray) -> dict:
+    """Per-step statistics of ee positions `[episodes, steps + 1, 3]` under `actions`."""
+    moved = np.linalg.norm(np.diff(ee, axis=1), axis=-1)
+    asked = commanded(ee[:, :-1], actions)
+    ratio = moved / asked
+    finite = np.isfinite(moved)
+    away = np.minimum(ee[:, :-1, 2], ee[:, 1:, 2]) >= TABLE_CLEARANCE
+    return {
+        "steps": int(moved.size),
+        "any_nan": bool(not finite.all()),
+        "moved_over_commanded_mean": float(np.nanmean(ratio)),
+        "moved_over_commanded_of_sums": float(np.nansum(moved) / asked.sum()),
+        "moved_over_commanded_mean_away_from_table": float(np.nanmean(ratio[away])),
+        "steps_away_from_table": int(away.sum()),
+        "max_step_m": float(np.nanmax(moved)) if finite.any() else float("nan"),
+        "mean_step_m": float(np.nanmean(moved)),
+    }
+
+
+def saturated_summary(ee: np.ndarray) -> dict:
+    """Per-step displacements `[6, steps]` of the six saturated episodes of (a)."""
+    moved = np.linalg.norm(np.diff(ee, axis=1), axis=-1)
+    return {
+        "actions": SATURATED.tolist(),
+        "step_m": np.round(moved, 6).tolist(),
+        "max_step_m": float(np.nanmax(moved)) if np.isfinite(moved).any() else float("nan"),
+        "any_nan": bool(not np.isfinite(moved).all()),
+    }
+
+
+def _ee_rollout(env, start, actions):
+    """ee positions `[batch, steps + 1, 3]` from `start` under `actions [steps, batch, 3]`."""
+
+    def body(state, action):
+        state = jax.vmap(env.step)(state, action)
+        return state, state.obs[:, :3]
+
+    _, ee = jax.lax.scan(body, start, actions)
+    return jnp.concatenate([start.obs[None, :, :3], ee]).transpose(1, 0, 2)
+
+
+def measure_ours(env, args: Args) -> dict:
+    key_goals, key_actions = jax.random.split(jax.random.PRNGKey(args.seed))
+
+    @jax.jit
+    def saturated():
+        start = jax.vmap(env.reset)(jax.random.split(key_goals, len(SATURATED)))
+        actions = jnp.broadcast_to(jnp.asarray(SATURATED, jnp.float32), (EPISODE_LENGTH, 6, 3))
+        return _ee_rollout(env, start, actions)
+
+    @jax.jit
+    def random():
+        start = jax.vmap(env.reset)(jax.random.split(key_goals, args.episodes))
+        actions = jax.random.uniform(
+            key_actions, (EPISODE_LENGTH, args.episodes, 3), minval=-1.0, maxval=1.0
+        )
+        return _ee_rollout(env, start, actions), actions.transpose(1, 0, 2)
+
+    ee, actions = (np.asarray(x, np.float64) for x in random())
+    return {"saturated": saturated_summary(np.asarray(saturated(), np.float64)),
+            "random": motion_summary(ee, actions)}  # fmt: skip
+
+
+def replay(env, record: dict) -> dict:
+    """panda-gym's recorded states and actions, one step each through `env`."""
+    q, v, action = (jnp.asarray(record[k], jnp.float32) for k in ("qpos", "qvel", "action"))
+
+    @jax.jit
+    def one_step(q, v, action):
+        goal = jnp.zeros((q.shape[0], 3))
+        state = jax.vmap(env.reset_to)(q, goal)
+        state = state.replace(pipeline_state=state.pipeline_state.replace(qvel=v))
+        return state.obs[:, :3], jax.vmap(env.step)(state, action).obs[:, :3]
+
+    ee, ee_next = (np.asarray(x, np.float64) for x in one_step(q, v, action))
+    pg_ee, pg_next = record["ee"], record["ee_next"]
+    ours = np.linalg.norm(ee_next - ee, axis=-1) / commanded(ee, record["action"])
+    theirs = np.linalg.norm(pg_next - pg_ee, axis=-1) / commanded(pg_ee, record["action"])
+    difference = np.linalg.norm((ee_next - ee) - (pg_next - pg_ee), axis=-1)
+    away = np.minimum(pg_ee[:, 2], pg_next[:, 2]) >= TABLE_CLEARANCE
+    return {
+        "states": int(len(q)),
+        "any_nan": bool(not np.isfinite(ee_next).all()),
+        "ee_start_difference_max_m": float(np.abs(ee - pg_ee).max()),
+        "ours_moved_over_commanded_mean": float(ours.mean()),
+        "panda_gym_moved_over_commanded_mean": float(theirs.mean()),
+        "ours_moved_over_commanded_mean_away_from_table": float(ours[away].mean()),
+        "panda_gym_moved_over_commanded_mean_away_from_table": float(theirs[away].mean()),
+        "states_away_from_table": int(away.sum()),
+        "displacement_difference_m": {
+            "median": float(np.median(difference)),
+            "p90": float(np.percentile(difference, 90)),
+            "max": float(difference.max()),
+            "median_away_from_table": float(np.median(difference[away])),
+        },
+    }
+
+
+def measure_panda_gym(args: Args) -> tuple[dict, dict]:
+    """panda-gym's (a) and (b), and the states of its first replay episodes for (c)."""
+    import gymnasium as gym
+    import panda_gym  # noqa: F401  (registers PandaReach-v3)
+
+    env = gym.make("PandaReach-v3").unwrapped  # no TimeLimit: we count the steps ourselves
+    robot, client = env.robot, env.sim.physics_client
+    body = env.sim._bodies_idx[robot.body_name]
+
+    def joints():
+        states = [client.getJointState(body, j) for j in range(7)]
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def episode(seed, actions, record=None):
+        env.reset(seed=seed)
+        ee = [robot.get_ee_position().copy()]
+        for action in actions:
+            q, v = joints()
+            env.step(action)  # success ends nothing here: every episode has all its steps
+            ee.append(robot.get_ee_position().copy())
+            if record is not None:
+                for name, value in zip(("qpos", "qvel", "action", "ee", "ee_next"),
+                                       (q, v, action, ee[-2], ee[-1]), strict=True):  # fmt: skip
+                    record[name].append(value)
+        return np.array(ee)
+
+    saturated = np.stack(
+        [episode(i, np.broadcast_to(a, (EPISODE_LENGTH, 3))) for i, a in enumerate(SATURATED)]
+    )
+    rng = np.random.default_rng(args.seed)
+    actions = rng.uniform(-1.0, 1.0, (args.panda_gym_episodes, EPISODE_LENGTH, 3))
+    record = {name: [] for name in ("qpos", "qvel", "action", "ee", "ee_next")}
+    ee = np.stack(
+        [episode(i, a, record if i < args.replay_episodes else None) for i, a in enumerate(actions)]
+    )
+    env.close()
+    result = {"saturated": saturated_summary(saturated), "random": motion_summary(ee, actions)}
+    return result, {name: np.array(values) for name, values in record.items()}
+
+
+def versions() -> dict:
+    out = {"jax": jax.__version__}
+    for package in ("mujoco", "panda-gym", "pybullet", "gymnasium"):
+        try:
+            out[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            out[package] = None
+    return out
+
+
+def main(args: Args) -> None:
+    if args.episodes < 1 or args.panda_gym_episodes < 1 or args.replay_episodes < 0:
+        sys.exit("error: --episodes and --panda-gym-episodes must be at least 1")
+    try:
+        envs = {name: make_env(name) for name in args.envs}
+    except ValueError as error:
+        sys.exit(f"error: {error}")
+    if any(not name.startswith("panda") for name in envs):
+        sys.exit("error: this measures the Panda envs only")
+    meta = provenance()
+    out_dir = args.out_dir or ROOT / "docs" / "results" / f"cpu-{meta['commit']}-panda-motion"
+    result = {
+        "meta": {**meta, "versions": versions()},
+        "settings": {**dataclasses.asdict(args), "out_dir": str(out_dir),
+                     "table_clearance_m": TABLE_CLEARANCE, "episode_length": EPISODE_LENGTH},
+        "envs": {},
+    }  # fmt: skip
+    record = None
+    if args.panda_gym:
+        try:
+            result["envs"]["panda-gym"], record = measure_panda_gym(args)
+        except ImportError as error:
+            sys.exit(f"error: panda-gym is not installed ({error}); pip install panda-gym==3.0.7")
+    for name, env in envs.items():
+        result["envs"][name] = measure_ours(env, args)
+        if record is not None and len(record["qpos"]):
+            result["envs"][name]["replay_of_panda_gym_states"] = replay(env, record)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "panda_motion.json").write_text(json.dumps(result, indent=1) + "\n")
+    print_table(result)
+    print(f"wrote {out_dir / 'panda_motion.json'}")
+
+
+def print_table(result: dict) -> None:
+    print("| env | moved/commanded (random) | away from table | max step (random) | "
+          "max step (saturated) | NaN |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for name, r in result["envs"].items():
+        rand, sat = r["random"], r["saturated"]
+        print(f"| {name} | {rand['moved_over_commanded_mean']:.3f} | "
+              f"{rand['moved_over_commanded_mean_away_from_table']:.3f} | "
+              f"{rand['max_step_m']:.3f} m | {sat['max_step_m']:.3f} m | "
+              f"{rand['any_nan'] or sat['any_nan']} |")  # fmt: skip
+    for name, r in result["envs"].items():
+        for action, steps in zip(r["saturated"]["actions"], r["saturated"]["step_m"], strict=True):
+            print(f"{name} {action}: " + " ".join(f"{s:.3f}" for s in steps[:12]) + " ...")
+        if "replay_of_panda_gym_states" in r:
+            rep = r["replay_of_panda_gym_states"]
+            difference = rep["displacement_difference_m"]["median"]
+            print(f"{name} on panda-gym's {rep['states']} states: moved/commanded "
+                  f"{rep['ours_moved_over_commanded_mean']:.3f} (panda-gym "
+                  f"{rep['panda_gym_moved_over_commanded_mean']:.3f}), away from the table "
+                  f"{rep['ours_moved_over_commanded_mean_away_from_table']:.3f} (panda-gym "
+                  f"{rep['panda_gym_moved_over_commanded_mean_away_from_table']:.3f}); "
+                  f"displacement difference median {difference:.4f} m")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
