@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -204,6 +205,21 @@ def measure_panda_gym(args: Args) -> tuple[dict, dict]:
     return result, {name: np.array(values) for name, values in record.items()}
 
 
+PANDA_SOURCES = ("envs/panda.py", "envs/panda_analytic.py", "envs/arm.py", "envs/clamping.py",
+                 "envs/assets/panda.xml", "benchmarks/panda_gym_motion.py")  # fmt: skip
+
+
+def panda_sources_clean() -> bool | None:
+    """Whether the files that make the Panda envs and this script are HEAD's (the tree's
+    other files may differ: they do not enter these figures)."""
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--", *PANDA_SOURCES], cwd=ROOT,
+                             capture_output=True, text=True, check=True)  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return not out.stdout.strip()
+
+
 def versions() -> dict:
     out = {"jax": jax.__version__}
     for package in ("mujoco", "panda-gym", "pybullet", "gymnasium"):
@@ -226,7 +242,7 @@ def main(args: Args) -> None:
     meta = provenance()
     out_dir = args.out_dir or ROOT / "docs" / "results" / f"cpu-{meta['commit']}-panda-motion"
     result = {
-        "meta": {**meta, "versions": versions()},
+        "meta": {**meta, "versions": versions(), "panda_sources_clean": panda_sources_clean()},
         "settings": {**dataclasses.asdict(args), "out_dir": str(out_dir),
                      "table_clearance_m": TABLE_CLEARANCE, "episode_length": EPISODE_LENGTH},
         "envs": {},
