@@ -22,6 +22,7 @@ outcomes and provenance, to `--out` (.json, and a .md table beside it).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from pathlib import Path
 
@@ -122,20 +123,29 @@ def reference_episodes(policy: NumpyPolicy, starts=None, episodes: int = 0, seed
     return out
 
 
+@functools.cache
+def _compiled_env(env_name: str, control: str):
+    """Our env and its batched reset and step, compiled once for every policy of a run."""
+    import jax
+
+    from envs import make_env
+
+    env = make_env(env_name, control=control)
+    return env, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
+
+
 def our_episodes(policy: NumpyPolicy, env_name: str, episodes: int, seed: int):
     """Start states drawn by our env's reset, and the policy's observations from them."""
     import jax
     import jax.numpy as jnp
 
-    from envs import make_env
-
-    env = make_env(env_name, threshold=policy.layout["threshold"])
-    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(seed), episodes))
+    control = policy.layout["action"].get("control", "ee")
+    env, reset, step = _compiled_env(env_name, control)
+    state = reset(jax.random.split(jax.random.PRNGKey(seed), episodes))
     if env_name.startswith("reacher"):
         starts = (state.pipeline_state.qpos, state.pipeline_state.qvel)
     else:
         starts = (env.desired_goal(state.obs),)
-    step = jax.jit(jax.vmap(env.step))
     obs = [np.asarray(state.obs)]
     for _ in range(policy.layout["episode_steps"]):
         state = step(state, jnp.asarray(policy(obs[-1])))

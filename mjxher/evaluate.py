@@ -9,9 +9,11 @@ checkpoint restores in little memory.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import json
+import logging
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -100,19 +102,32 @@ def find_run(run_dir: Path, run: int | None = None) -> Run:
     return Run(config=config, checkpoints=run_dir / "checkpoints", label=str(run_dir))
 
 
+@contextlib.contextmanager
+def _quiet_orbax():
+    """Orbax logs each read-only manager's settings as warnings; errors say enough here."""
+    logger = logging.getLogger("absl")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def saved_epochs(checkpoints: Path) -> list[int]:
     """The epochs that have a finished checkpoint in `checkpoints`, oldest first."""
     import orbax.checkpoint as ocp
 
     if not checkpoints.is_dir():
         return []
-    manager = ocp.CheckpointManager(
-        checkpoints.absolute(), options=ocp.CheckpointManagerOptions(read_only=True)
-    )
-    try:
-        return sorted(manager.all_steps())
-    finally:
-        manager.close()
+    with _quiet_orbax():
+        manager = ocp.CheckpointManager(
+            checkpoints.absolute(), options=ocp.CheckpointManagerOptions(read_only=True)
+        )
+        try:
+            return sorted(manager.all_steps())
+        finally:
+            manager.close()
 
 
 def _at(tree, path):
@@ -160,8 +175,6 @@ class RestoredPolicy:
 
 def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
     """The actor and normaliser of `run` at `epoch` (default: the last checkpointed)."""
-    import orbax.checkpoint as ocp
-
     epochs = saved_epochs(run.checkpoints)
     if not epochs:
         raise ConfigError(f"{run.label} has no checkpoint (nothing under {run.checkpoints}); "
@@ -171,6 +184,14 @@ def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
     elif epoch not in epochs:
         raise ConfigError(f"--epoch {epoch}: {run.label} has checkpoints of epochs "
                           f"{', '.join(map(str, epochs))}")  # fmt: skip
+    with _quiet_orbax():
+        return _restore(run, epoch)
+
+
+def _restore(run: Run, epoch: int) -> RestoredPolicy:
+    """Only the actor and the normaliser: the buffer and optimizers stay on disk."""
+    import orbax.checkpoint as ocp
+
     manager = ocp.CheckpointManager(
         run.checkpoints.absolute(),
         item_handlers=ocp.PyTreeCheckpointHandler(),
@@ -178,7 +199,6 @@ def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
     )
     try:
         metadata = manager.item_metadata(epoch)
-        # Only the actor and the normaliser: the buffer and optimizers stay on disk.
         wanted = {"sac": {name: metadata["sac"][name] for name in ("actor_params", "normalizer")}}
         device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
         like = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device),

@@ -1,6 +1,9 @@
 """The NumPy policy of `mjxher.policy` against the JAX actor it was exported from, and the
 layout written beside it against the envs' own goal methods."""
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import jax
@@ -16,6 +19,7 @@ from mjxher.sac import SAC, SACState
 
 REFERENCE = Path(__file__).parent / "reference"
 EXPORTED = sorted(REFERENCE.glob("exported_*.npz"))
+POLICY_FILE = Path(__file__).resolve().parents[1] / "mjxher" / "policy.py"
 
 
 def jax_actor(policy: NumpyPolicy):
@@ -109,3 +113,21 @@ def test_a_file_that_is_not_a_policy_is_refused(tmp_path):
     np.savez(path, layout=np.array('{"format": "something-else"}'))
     with pytest.raises(ValueError, match="not an exported mjxher policy"):
         NumpyPolicy.load(path)
+
+
+def test_the_policy_file_runs_where_jax_is_not_installed():
+    """mjxher/policy.py alone, in a process where importing jax fails."""
+    script = f"""
+import importlib.util, sys
+import numpy as np
+sys.modules["jax"] = None  # any import of jax now raises ImportError
+spec = importlib.util.spec_from_file_location("policy", {str(POLICY_FILE)!r})
+policy_module = sys.modules["policy"] = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(policy_module)
+policy = policy_module.NumpyPolicy.load({str(EXPORTED[0])!r})
+print(policy(np.zeros(10, np.float32)).tolist())
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    want = NumpyPolicy.load(EXPORTED[0])(np.zeros(10, np.float32))
+    np.testing.assert_allclose(json.loads(out.stdout), want, atol=1e-7)
