@@ -70,26 +70,21 @@ class EpisodeBuffer:
         return (state.insert_index + jnp.arange(count)) % self.max_episodes
 
     def add(
-        self,
-        state: EpisodeBufferState,
-        obs: jax.Array,
-        actions: jax.Array,
-        relabel_goals: jax.Array | None = None,
+        self, state: EpisodeBufferState, obs: jax.Array, actions: jax.Array
     ) -> EpisodeBufferState:
-        """Store a batch of episodes `[count, T + 1, obs]`, `[count, T, act]`."""
+        """Store a batch of episodes `[count, T + 1, obs]`, `[count, T, act]`.
+
+        In insert mode their hindsight goals are stored next (`mjxher.relabel`), as they
+        are drawn from what the buffer holds with these episodes in it."""
         count, T = actions.shape[:2]
         if obs.shape != (count, T + 1, self.obs_size) or self.episode_length != T:
             raise ValueError(f"episodes of shape {obs.shape}, {actions.shape} do not fit {self}")
         if count > self.max_episodes:
             raise ValueError(f"{count} episodes at once exceed the buffer's {self.max_episodes}")
         slots = self.slots(state, count)
-        goals = state.relabel_goals
-        if relabel_goals is not None:
-            goals = goals.at[slots].set(relabel_goals)
         return state.replace(
             obs=state.obs.at[slots].set(obs),
             actions=state.actions.at[slots].set(actions),
-            relabel_goals=goals,
             insert_index=(state.insert_index + count) % self.max_episodes,
             num_episodes=jnp.minimum(state.num_episodes + count, self.max_episodes),
         )
