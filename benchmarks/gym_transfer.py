@@ -89,6 +89,9 @@ class PandaGymReach:
     def step(self, action: np.ndarray) -> np.ndarray:
         return self._vector(self.base.step(np.asarray(action, np.float32))[0])
 
+    def close(self) -> None:
+        self.env.close()
+
 
 def _reference(policy: NumpyPolicy):
     env = policy.layout["env"]
@@ -120,6 +123,7 @@ def reference_episodes(policy: NumpyPolicy, starts=None, episodes: int = 0, seed
         for t in range(steps):
             obs = observation(sim.step(policy(obs)))
             out[episode, t + 1] = obs
+    sim.close()
     return out
 
 
