@@ -84,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
         argv = ["quick", *argv]  # `train.py --epochs 5` means the default subcommand
+    given = list(argv)  # as typed: the command a stopped run prints to resume it
+    from mjxher.rundir import EXIT_CODES, RunError, resume_command
+
     try:
         argv = expand_experiment_files(argv)
     except ConfigError as error:
@@ -106,25 +109,36 @@ def main(argv: list[str] | None = None) -> int:
 
             return export_main(config)
         if isinstance(config, SweepConfig):
-            return sweep_main(config)
+            return sweep_main(config, given)
         config.validate()
+        from mjxher.run import train
+
+        summary = train(config)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    from mjxher.run import train
+    except RunError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # before the run took signals over (or after)
+        print("interrupted", file=sys.stderr)
+        return 130
+    if summary["epochs_done"]:
+        print(
+            f"done ({summary['status']}): {summary['epochs_done']} epochs, final success "
+            f"{summary['final_success_rate']:.1%}, best {summary['best_success_rate']:.1%}, "
+            f"compile {summary['compile_seconds']:.1f} s, results in {summary['run_dir']}"
+        )
+    else:
+        print(f"done ({summary['status']}): no epoch finished, results in {summary['run_dir']}")
+    if summary["status"] in ("interrupted", "terminated"):
+        print(f"resume with: {resume_command(given, '--run-name', summary['run_dir'])}")
+    return EXIT_CODES[summary["status"]]
 
-    summary = train(config)
-    best = summary["best_success_rate"]
-    print(
-        f"done ({summary['status']}): {summary['epochs_done']} epochs, final success "
-        f"{summary['final_success_rate']:.1%}, best {best:.1%}, compile "
-        f"{summary['compile_seconds']:.1f} s, results in {summary['run_dir']}"
-    )
-    return 0 if summary["status"] == "finished" else 130
 
-
-def sweep_main(sweep: SweepConfig) -> int:
+def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
     from mjxher.grid import expand, parse_grid
+    from mjxher.rundir import EXIT_CODES, RunError, resume_command
     from mjxher.sweep import run_sweep
 
     expand(sweep)  # every run validated before anything is compiled
@@ -146,18 +160,25 @@ def sweep_main(sweep: SweepConfig) -> int:
             )
     try:
         result = run_sweep(sweep)
-    except KeyboardInterrupt:
-        print("interrupted: the finished epochs are in the sweep's results.csv", file=sys.stderr)
+    except RunError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # before the sweep took signals over
+        print("interrupted", file=sys.stderr)
         return 130
-    print(f"done: {len(result['summary'])} setups, results in {result['dir']}")
+    status = result["status"]
+    print(f"done ({status}): {len(result['summary'])} setups, results in {result['dir']}")
     axes = list(parse_grid(sweep.grid)) or ["strategy"]  # a setup is named by what varies
     for row in result["summary"]:
         print(
             "  " + " ".join(f"{axis}={row[axis]}" for axis in axes) + f" ({row['seeds']} seeds)"
             f"  final {row['final_success_mean']:6.1%} [{row['final_success_min']:.1%}, "
             f"{row['final_success_max']:.1%}]  best {row['best_success_mean']:6.1%}"
+            + (f"  {row['diverged']} diverged" if row["diverged"] else "")
         )
-    return 0
+    if status != "finished":
+        print(f"resume with: {resume_command(argv or sys.argv[1:], '--name', result['dir'])}")
+    return EXIT_CODES[status]
 
 
 if __name__ == "__main__":

@@ -1,38 +1,303 @@
-"""Orbax checkpoints of the whole training state, so a stopped run loses at most an epoch."""
+"""Orbax checkpoints of the whole training state, checked when they are read back.
+
+Layout: `<directory>/<epoch>/` is orbax's save of the state (its `default/` item is a
+`StandardSave`, which readers such as `train.py eval` restore with orbax directly),
+and `<epoch>/fingerprint.json` holds two checksums of every leaf, written once orbax
+has committed the epoch. Orbax reads some damaged files without complaint (zeroed
+bytes inside a data file restore as wrong numbers), so a restore recomputes the
+checksums and refuses a state that differs from the one saved. The newest epochs are
+kept (`max_to_keep`), so a damaged newest one falls back to the one before.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import json
+import logging
+import os
+import re
+import shutil
+import sys
+import warnings
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 import orbax.checkpoint as ocp
+
+from mjxher.rundir import RunError, write_json
+
+FINGERPRINT = "fingerprint.json"
+
+
+@contextlib.contextmanager
+def quiet_orbax():
+    """Orbax logs every failure (with its traceback) before raising it; the caller says
+    what failed in one line, so its log is held to critical messages here."""
+    logger = logging.getLogger("absl")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def _closed_loop_report(error: BaseException | None) -> bool:
+    return isinstance(error, RuntimeError) and str(error) == "Event loop is closed"
+
+
+def _drop_closed_loop_reports() -> None:
+    """When an orbax call fails, the I/O it gave up on still ends later, and TensorStore's
+    callbacks then find orbax's event loop closed and print that with a traceback (as an
+    uncaught or an unraisable exception). The caller says what failed in one line: those
+    reports, and only those, are dropped."""
+    if getattr(sys.excepthook, "drops_closed_loop_reports", False):
+        return
+    excepthook, unraisablehook = sys.excepthook, sys.unraisablehook
+
+    def on_exception(kind, error, traceback):
+        if not _closed_loop_report(error):
+            excepthook(kind, error, traceback)
+
+    def on_unraisable(unraisable):
+        if not _closed_loop_report(unraisable.exc_value):
+            unraisablehook(unraisable)
+
+    on_exception.drops_closed_loop_reports = True
+    sys.excepthook, sys.unraisablehook = on_exception, on_unraisable
+
+
+def _quiet_after_failure() -> None:
+    """After a failed orbax call, asyncio also logs the tasks whose errors orbax never
+    read, and warns of coroutines it never awaited: dropped from then on."""
+    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+    warnings.filterwarnings("ignore", r"coroutine .* was never awaited", RuntimeWarning)
+
+
+def _words(leaf) -> jax.Array:
+    """A leaf's bits as uint32 words."""
+    if jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key):
+        leaf = jax.random.key_data(leaf)
+    if leaf.dtype == jnp.bool_:
+        return leaf.astype(jnp.uint32)
+    size = leaf.dtype.itemsize
+    if size >= 4:
+        return jax.lax.bitcast_convert_type(leaf, jnp.uint32)
+    narrow = jnp.uint8 if size == 1 else jnp.uint16
+    return jax.lax.bitcast_convert_type(leaf, narrow).astype(jnp.uint32)
+
+
+@jax.jit
+def _checksums(leaves):
+    sums = []
+    for leaf in leaves:
+        words = _words(leaf).ravel()
+        weights = jnp.arange(1, words.size + 1, dtype=jnp.uint32) * jnp.uint32(2654435761)
+        weighted = (words * weights).sum(dtype=jnp.uint32)
+        sums.append(jnp.stack([words.sum(dtype=jnp.uint32), weighted]))
+    return jnp.stack(sums) if sums else jnp.zeros((0, 2), jnp.uint32)
+
+
+def fingerprint(state) -> list[list[int]]:
+    """Two checksums (plain and position-weighted sums of the bits, mod 2**32) per leaf."""
+    sums = _checksums(jax.tree.leaves(state))
+    if not sums.is_fully_addressable:  # replicated over hosts: every host holds it all
+        sums = sums.addressable_data(0)
+    return np.asarray(sums).tolist()
+
+
+def short_cause(error: BaseException) -> str:
+    """The cause of an orbax or file-system error in a few words: the OS's message where
+    there is one, else the error's first line without TensorStore's spec dump."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    text = str(error)
+    code = re.search(r"os_error_code='?(\d+)", text)
+    if code:
+        return os.strerror(int(code.group(1)))
+    text = text.splitlines()[0] if text else type(error).__name__
+    for cut in (" [tensorstore_spec", ". See full TensorStore details", " [source locations"):
+        text = text.split(cut)[0]
+    text = re.sub(r'Error opening "\w+" driver: ', "", text)  # TensorStore's nested layers
+    return text[:240]
+
+
+@dataclasses.dataclass
+class Restored:
+    """What `restore_newest` found: the epoch restored and its state (None when none
+    restored), and the newer epochs passed over, each with why."""
+
+    step: int | None
+    state: object
+    skipped: list[tuple[int, str]]
 
 
 class Checkpointer:
-    """Keeps the latest `max_to_keep` epochs of the full state (networks, optimizers, buffer)."""
+    """The checkpoints under `directory`, one per epoch; the newest `max_to_keep` are kept.
 
-    def __init__(self, directory: Path, max_to_keep: int = 1, enabled: bool = True):
+    Reading (`all_steps`, `restore`, `restore_newest`) never changes the directory, so
+    it is safe beside a run that is training. `save` (only where `enabled`) is for the
+    process that holds the run directory's lock."""
+
+    def __init__(self, directory: Path, max_to_keep: int = 2, enabled: bool = True):
+        self.directory = Path(directory).absolute()
+        self.max_to_keep = max_to_keep
         self.enabled = enabled
-        if enabled:
-            self._manager = ocp.CheckpointManager(
-                Path(directory).absolute(),
-                options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True),
-            )
+        self._writer = None
+        self._pending: tuple[int, list] | None = None
 
-    def save(self, epoch: int, state) -> None:
-        if self.enabled:
-            self._manager.save(epoch, args=ocp.args.StandardSave(state))
+    # Reading.
+
+    def all_steps(self) -> list[int]:
+        """The committed epochs, oldest first (a save cut short is not one)."""
+        if not self.directory.is_dir():
+            return []
+        with quiet_orbax():
+            manager = ocp.CheckpointManager(
+                self.directory, options=ocp.CheckpointManagerOptions(read_only=True)
+            )
+            try:
+                return sorted(manager.all_steps())
+            finally:
+                manager.close()
 
     def latest_step(self) -> int | None:
-        return self._manager.latest_step() if self.enabled else None
+        steps = self.all_steps()
+        return steps[-1] if steps else None
+
+    def restore(self, step: int, like):
+        """The state saved at `step`, shaped (and sharded) like `like`. A `RunError` says
+        why when it cannot be read or differs from what was saved."""
+        path = self.directory / str(step)
+        _drop_closed_loop_reports()
+        try:
+            with quiet_orbax():
+                manager = ocp.CheckpointManager(
+                    self.directory, options=ocp.CheckpointManagerOptions(read_only=True)
+                )
+                try:
+                    state = manager.restore(step, args=ocp.args.StandardRestore(like))
+                finally:
+                    manager.close()
+        except Exception as error:  # orbax and TensorStore raise plain exceptions
+            _quiet_after_failure()
+            raise RunError(f"{path} cannot be read: {short_cause(error)}") from None
+        expected = self._saved_fingerprint(step)
+        if expected is not None and fingerprint(state) != expected:
+            raise RunError(f"{path} differs from what was saved (its checksums do not match)")
+        return state
+
+    def _saved_fingerprint(self, step: int) -> list | None:
+        path = self.directory / str(step) / FINGERPRINT
+        try:
+            return json.loads(path.read_text())["checksums"]
+        except FileNotFoundError:
+            return None  # saved before fingerprints, or stopped before writing it
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise RunError(f"{path} cannot be read: {short_cause(error)}") from None
+
+    def restore_newest(self, like, at_most: int | None = None) -> Restored | None:
+        """The newest epoch (at most `at_most`) that restores whole, with the newer ones
+        passed over and why; None when there is no checkpoint at all."""
+        skipped = []
+        for step in reversed(self.all_steps()):
+            if at_most is not None and step > at_most:
+                skipped.append((step, "its metrics were never written"))
+                continue
+            try:
+                return Restored(step, self.restore(step, like), skipped)
+            except RunError as error:
+                skipped.append((step, str(error)))
+        return Restored(None, None, skipped) if skipped else None
 
     def restore_latest(self, like):
-        """The newest saved state shaped like `like`, or None when there is none."""
-        step = self.latest_step()
-        if step is None:
+        """The newest state that restores whole, or None when there is none."""
+        restored = self.restore_newest(like)
+        return None if restored is None else restored.state
+
+    # Writing.
+
+    def set_aside(self, step: int) -> Path:
+        """Move epoch `step` out of the way (a later save of that epoch would otherwise be
+        skipped) into `<directory>-set-aside/`, where it stays for inspection."""
+        target_dir = self.directory.with_name(self.directory.name + "-set-aside")
+        target_dir.mkdir(exist_ok=True)
+        target = target_dir / str(step)
+        if target.exists():
+            shutil.rmtree(target)
+        shutil.move(self.directory / str(step), target)
+        return target
+
+    def _manager(self):
+        if self._writer is None:
+            with quiet_orbax():
+                self._writer = ocp.CheckpointManager(
+                    self.directory,
+                    options=ocp.CheckpointManagerOptions(
+                        max_to_keep=self.max_to_keep, create=True, cleanup_tmp_directories=True
+                    ),
+                )
+        return self._writer
+
+    def save(self, step: int, state, wait: bool = True) -> None:
+        """Save `state` as epoch `step`; with `wait=False` the files are written in the
+        background until `wait()`, which then says whether they were. A `RunError`
+        names the path and the cause of a failed save; older epochs stay intact."""
+        if not self.enabled:
+            return
+        self.wait()
+        _drop_closed_loop_reports()
+        checksums = fingerprint(state)
+        try:
+            with quiet_orbax():
+                self._manager().save(step, args=ocp.args.StandardSave(state))
+        except Exception as error:
+            raise self._failed(step, error) from None
+        self._pending = (step, checksums)
+        if wait:
+            self.wait()
+
+    def wait(self) -> int | None:
+        """Finish the save in progress, if any; the epoch it saved."""
+        if self._pending is None:
             return None
-        return self._manager.restore(step, args=ocp.args.StandardRestore(like))
+        step, checksums = self._pending
+        self._pending = None
+        try:
+            with quiet_orbax():
+                self._manager().wait_until_finished()
+                saved = self._manager().latest_step() == step
+        except Exception as error:
+            raise self._failed(step, error) from None
+        if not saved:
+            raise self._failed(step, RuntimeError("orbax did not write it"))
+        try:
+            write_json(self.directory / str(step) / FINGERPRINT, {"checksums": checksums})
+        except OSError as error:
+            raise self._failed(step, error) from None
+        return step
+
+    def _failed(self, step: int, error: BaseException) -> RunError:
+        _quiet_after_failure()
+        try:
+            older = [s for s in self.all_steps() if s != step]
+        except Exception:  # the directory itself may be what failed
+            older = []
+        kept = f"the checkpoint of epoch {older[-1]} is intact" if older else "no older checkpoint"
+        return RunError(
+            f"could not save the checkpoint of epoch {step} to {self.directory / str(step)}: "
+            f"{short_cause(error)} ({kept})"
+        )
 
     def close(self) -> None:
-        if self.enabled:
-            self._manager.wait_until_finished()
-            self._manager.close()
+        """Finish any save in progress, then let go of the directory."""
+        try:
+            self.wait()
+        finally:
+            if self._writer is not None:
+                writer, self._writer = self._writer, None
+                with quiet_orbax(), contextlib.suppress(Exception):  # a failed save said why
+                    writer.close()

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
+import os
 from pathlib import Path
 
 
@@ -45,3 +47,23 @@ class MetricsWriter:
         self._jsonl.close()
         if self._tb is not None:
             self._tb.close()
+
+
+def rewrite_metrics(run_dir: Path, rows: list[dict]) -> None:
+    """Replace `metrics.jsonl` and `metrics.csv` with `rows`, each file whole or not at all
+    (a resume drops the rows of epochs that no checkpoint holds)."""
+    jsonl = "".join(json.dumps(row) + "\n" for row in rows)
+    table = io.StringIO(newline="")
+    if rows:
+        writer = csv.DictWriter(table, list(rows[0]), extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    for name, text in (("metrics.jsonl", jsonl), ("metrics.csv", table.getvalue())):
+        path = run_dir / name
+        if not text:
+            path.unlink(missing_ok=True)
+            continue
+        temporary = path.with_name(f".{name}.tmp")
+        with open(temporary, "w", newline="") as f:
+            f.write(text)
+        os.replace(temporary, path)

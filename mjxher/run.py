@@ -1,28 +1,48 @@
-"""A single training run on the host: compile once, then one compiled call per epoch."""
+"""A single training run on the host: compile once, then one compiled call per epoch.
+
+What survives what (docs/FAULTS.md): every epoch is checkpointed before its metrics
+row is written; a stop signal finishes the epoch in flight; a damaged newest
+checkpoint falls back to an older one; a resume with other settings is refused
+before anything is written; a second process on the same run directory is refused;
+a diverged epoch stops the run and is not saved.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import json
 import time
+from collections import OrderedDict
 from pathlib import Path
 
 import jax
 
 from mjxher.checkpoint import Checkpointer
-from mjxher.config import TrainConfig
-from mjxher.logger import MetricsWriter
+from mjxher.config import ConfigError, TrainConfig
+from mjxher.divergence import finite_state, nonfinite
+from mjxher.epochs import Epoch, run_epochs
+from mjxher.logger import MetricsWriter, rewrite_metrics
 from mjxher.provenance import provenance
+from mjxher.rundir import (
+    MAY_CHANGE_ON_RESUME,
+    RunError,
+    check_name,
+    config_to_json,
+    open_directory,
+    read_json,
+    refuse_changed_settings,
+    settings_differences,
+    write_json,
+)
+from mjxher.signals import DEFER, NOW, StopSignals
 from mjxher.trainer import Trainer, distinct_buffers
+
+__all__ = ["config_to_json", "read_history", "summarize", "train"]
 
 
 def default_run_name(config: TrainConfig) -> str:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return f"{config.env}-{config.strategy}-k{config.k}-seed{config.seed}-{stamp}"
-
-
-def config_to_json(config) -> dict:
-    return json.loads(json.dumps(dataclasses.asdict(config), default=str))
 
 
 def summarize(history: list[dict], target: float = 0.9) -> dict:
@@ -37,72 +57,158 @@ def summarize(history: list[dict], target: float = 0.9) -> dict:
     }
 
 
+# Compiled programs of this process, by the settings that shape them: a run that a
+# Python session repeats or resumes (a seed's second call, a test's resume) skips
+# tracing and compiling. A few are kept; each holds its compiled code.
+_PROGRAMS: OrderedDict[str, tuple] = OrderedDict()
+PROGRAMS_KEPT = 4
+
+
+def _program_key(config: TrainConfig) -> str:
+    settings = config_to_json(config)
+    for name in MAY_CHANGE_ON_RESUME:
+        settings.pop(name, None)
+    return json.dumps(settings, sort_keys=True)
+
+
 def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict:
-    """Run `config` to the end (or resume it), writing everything into its run directory."""
+    """Run `config` to the end (or resume it), writing everything into its run directory.
+
+    Returns the summary (also in `summary.json`), whose status is finished, interrupted
+    (SIGINT), terminated (SIGTERM) or diverged. Raises `ConfigError` for what it refuses
+    before training (a bad name or directory, one in use, a resume with other settings)
+    and `RunError` for a fault during the run (a failed save, no readable checkpoint)."""
     config.validate()
-    run_dir = Path(config.out_dir) / (config.run_name or default_run_name(config))
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(config_to_json(config), indent=2) + "\n")
+    name = check_name(config.run_name or default_run_name(config), "--run-name")
+    run_dir = Path(config.out_dir) / name
+    lock = open_directory(run_dir, "--run-name")
+    try:
+        with StopSignals() as stop:
+            return _train(dataclasses.replace(config, run_name=name), run_dir, stop, print_fn,
+                          tensorboard)  # fmt: skip
+    finally:
+        lock.release()
 
-    trainer = Trainer(config)
+
+def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tensorboard) -> dict:
+    stored = read_json(run_dir / "config.json")
+    if stored is not None:
+        refuse_changed_settings(run_dir, settings_differences(stored, config), "--run-name")
+    history = read_history(run_dir)
+    checkpointer = Checkpointer(run_dir / "checkpoints", config.keep_checkpoints,
+                                enabled=config.checkpoint)  # fmt: skip
+    if history and not checkpointer.all_steps():
+        raise ConfigError(
+            f"{run_dir} holds {len(history)} finished epochs and no checkpoint to resume them "
+            "from (a run with --no-checkpoint, or its checkpoints were deleted); choose "
+            f"another --run-name, or delete {run_dir} to start over"
+        )
+
     hp = config.hparams()
-    checkpointer = Checkpointer(run_dir / "checkpoints", enabled=config.checkpoint)
-    state = distinct_buffers(jax.jit(trainer.init)(jax.random.PRNGKey(config.seed), hp))
-    history = []
-    restored = checkpointer.restore_latest(state)
-    if restored is not None:
-        state = restored
-        history = read_history(run_dir)[: int(state.epoch)]
-        print_fn(f"resumed {run_dir} at epoch {int(state.epoch)}")
-    _rewrite_metrics(run_dir, history)  # drops rows of epochs that no checkpoint holds
+    key = _program_key(config)
+    with stop.mode(NOW):
+        if key in _PROGRAMS:
+            _PROGRAMS.move_to_end(key)
+            trainer, init, compiled = _PROGRAMS[key]
+        else:
+            trainer, compiled = Trainer(config), None
+            init = jax.jit(trainer.init)
+        state = distinct_buffers(init(jax.random.PRNGKey(config.seed), hp))
+    done = 0
+    with stop.mode(DEFER):  # restoring and rewriting files: a signal waits until they are done
+        restored = checkpointer.restore_newest(state, at_most=len(history))
+        if restored is not None:
+            if restored.state is None:
+                reasons = "; ".join(f"epoch {step}: {why}" for step, why in restored.skipped)
+                raise RunError(
+                    f"no checkpoint of {run_dir} can be restored ({reasons}); delete "
+                    f"{checkpointer.directory} and {run_dir / 'metrics.jsonl'} to start over"
+                )
+            for step, why in restored.skipped:
+                moved = checkpointer.set_aside(step)
+                print_fn(f"skipped the checkpoint of epoch {step} ({why}); moved it to {moved}")
+            state, done = restored.state, restored.step
+            history = history[:done]
+            print_fn(f"resumed {run_dir} at epoch {done}")
+        write_json(run_dir / "config.json", config_to_json(config))
+        rewrite_metrics(run_dir, history)  # drops rows of epochs that no checkpoint holds
 
-    print_fn(
-        f"compiling one epoch of {config.env} ({trainer.env.reward_type}, {config.strategy}, "
-        f"k={config.k}, {config.relabel}) on {jax.devices()[0].platform} ..."
-    )
-    start = time.perf_counter()
-    epoch_fn = jax.jit(trainer.epoch, donate_argnums=0).lower(state, hp).compile()
-    compile_s = time.perf_counter() - start
-    print_fn(f"compiled in {compile_s:.1f} s")
-
+    summary = {"status": "finished", "run_dir": str(run_dir), "compile_seconds": 0.0}
+    writer = MetricsWriter(run_dir, tensorboard=tensorboard)
+    diverged = {}
     steps_per_epoch = config.cycles * config.episodes * config.steps
     updates_per_epoch = config.cycles * config.updates
-    writer = MetricsWriter(run_dir, tensorboard=tensorboard)
-    status = "finished"
-    try:
-        for _ in range(int(state.epoch), config.epochs):
-            start = time.perf_counter()
-            state, metrics = epoch_fn(state, hp)
-            metrics = {name: float(value) for name, value in jax.device_get(metrics).items()}
-            seconds = time.perf_counter() - start
-            row = {
-                "epoch": int(state.epoch),
-                **metrics,
-                "epoch_seconds": seconds,
-                "env_steps": int(state.epoch) * steps_per_epoch,
-                "env_steps_per_s": steps_per_epoch / seconds,
-                "updates_per_s": updates_per_epoch / seconds,
-            }
+
+    def finish(epoch: int, state, metrics, seconds: float) -> Epoch:
+        metrics = {name: float(value) for name, value in jax.device_get(metrics).items()}
+        row = {"epoch": epoch, **metrics, "epoch_seconds": seconds,
+               "env_steps": epoch * steps_per_epoch,
+               "env_steps_per_s": steps_per_epoch / seconds,
+               "updates_per_s": updates_per_epoch / seconds}  # fmt: skip
+        bad = nonfinite(metrics, bool(finite_state(state.sac)))
+        if bad:  # not saved, not written: the last good epoch stays the newest
+            diverged.update(epoch=epoch, quantities=bad, row=row)
+            return Epoch(commit=None, stop="diverged")
+
+        def commit():
             writer.write(row)
             history.append(row)
-            checkpointer.save(int(state.epoch), state)
             print_fn(progress_line(row, config.epochs))
-    except KeyboardInterrupt:
-        status = "interrupted"
-        print_fn(f"interrupted: {len(history)} epochs are saved in {run_dir}; rerun to resume")
+
+        return Epoch(commit)
+
+    try:
+        if done < config.epochs:
+            with stop.mode(NOW):
+                print_fn(f"compiling one epoch of {config.env} ({trainer.env.reward_type}, "
+                         f"{config.strategy}, k={config.k}, {config.relabel}) on "
+                         f"{jax.devices()[0].platform} ...")  # fmt: skip
+                start = time.perf_counter()
+                if compiled is None:
+                    compiled = jax.jit(trainer.epoch, donate_argnums=0).lower(state, hp).compile()
+                    _PROGRAMS[key] = (trainer, init, compiled)
+                    while len(_PROGRAMS) > PROGRAMS_KEPT:
+                        _PROGRAMS.popitem(last=False)
+                summary["compile_seconds"] = time.perf_counter() - start
+                print_fn(f"compiled in {summary['compile_seconds']:.1f} s")
+            state, done, summary["status"] = run_epochs(
+                lambda state: compiled(state, hp), state, done, config.epochs, checkpointer,
+                stop, finish, print_fn,
+            )  # fmt: skip
+    except KeyboardInterrupt:  # stopped while compiling: a status like any other stop
+        summary["status"] = stop.status
+    except BaseException as error:
+        summary.update(status="failed", error=str(error))
+        raise
     finally:
         writer.close()
-        checkpointer.close()
-
-    summary = {
-        "status": status,
-        "run_dir": str(run_dir),
-        "compile_seconds": compile_s,
-        **provenance(),
-        **summarize(history),
-    }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        checkpointer.close()  # no save is in progress: the loop finished each one
+        if diverged:
+            summary["diverged"] = diverged
+        summary.update(provenance(), **summarize(history))
+        try:
+            write_json(run_dir / "summary.json", summary)
+        except OSError as error:
+            if summary["status"] != "failed":  # else the first failure is what to report
+                raise RunError(f"cannot write {run_dir / 'summary.json'}: "
+                               f"{error.strerror or error}") from None  # fmt: skip
+    _say_how_it_ended(summary, run_dir, print_fn)
     return summary
+
+
+def _say_how_it_ended(summary: dict, run_dir: Path, print_fn) -> None:
+    done = summary["epochs_done"]
+    epochs = {0: "no epoch is", 1: "epoch 1 is"}.get(done, f"epochs 1-{done} are")
+    kept = f"{epochs} saved in {run_dir}"
+    if summary["status"] == "diverged":
+        diverged = summary["diverged"]
+        print_fn(f"diverged in epoch {diverged['epoch']}: {', '.join(diverged['quantities'])} "
+                 f"not finite (NaN or Inf); stopped: {kept}, epoch {diverged['epoch']} is not. "
+                 "Lower --learning-rate (or --alpha) in a new run")  # fmt: skip
+    elif summary["status"] == "terminated":
+        print_fn(f"terminated (SIGTERM): {kept}")
+    elif summary["status"] == "interrupted":
+        print_fn(f"interrupted: {kept}")
 
 
 def progress_line(row: dict, epochs: int) -> str:
@@ -115,19 +221,16 @@ def progress_line(row: dict, epochs: int) -> str:
     )
 
 
-def _rewrite_metrics(run_dir: Path, history: list[dict]) -> None:
-    for name in ("metrics.jsonl", "metrics.csv"):
-        (run_dir / name).unlink(missing_ok=True)
-    if history:
-        writer = MetricsWriter(run_dir, tensorboard=False)
-        for row in history:
-            writer.write(row)
-        writer.close()
-
-
 def read_history(run_dir: Path) -> list[dict]:
-    """A run's rows of metrics.jsonl, one per finished epoch."""
+    """A run's rows of metrics.jsonl, one per finished epoch (a last line cut short by a
+    killed process is not one)."""
     path = run_dir / "metrics.jsonl"
     if not path.exists():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            break
+    return rows

@@ -3,7 +3,9 @@
 The grid (`mjxher.grid`) groups runs by their static settings; each group is one
 program, and the sweep says so before it starts. Runs are sharded over the local
 devices (or over every host's devices after `jax.distributed.initialize`) along a
-mesh axis `runs`. Results go to tidy tables (`mjxher.sweep_tables`).
+mesh axis `runs`. Results go to tidy tables (`mjxher.sweep_tables`). A sweep survives
+what a single run survives (`mjxher.run`, docs/FAULTS.md); a run that diverges is
+marked in the tables, and the others go on.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
 
@@ -21,11 +24,46 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjxher.checkpoint import Checkpointer
 from mjxher.config import ConfigError, TrainConfig
-from mjxher.grid import PROGRAM_KEY, SweepConfig, expand, group_runs, run_settings
+from mjxher.divergence import PARAMETERS, finite_state_per_run
+from mjxher.epochs import Epoch, run_epochs
+from mjxher.grid import (
+    PROGRAM_KEY,
+    TRACED,
+    SweepConfig,
+    expand,
+    group_runs,
+    parse_grid,
+    run_settings,
+    static_key,
+)
 from mjxher.provenance import provenance
-from mjxher.run import config_to_json
+from mjxher.rundir import (
+    MAY_CHANGE_ON_RESUME,
+    RunError,
+    check_name,
+    config_to_json,
+    open_directory,
+    read_json,
+    refuse_changed_settings,
+    settings_differences,
+    write_json,
+)
+from mjxher.signals import DEFER, NOW, StopSignals
 from mjxher.sweep_tables import read_rows, summarize_setups, write_csv
 from mjxher.trainer import Trainer, distinct_buffers
+
+# The traced parts of programs built in this process, by what shapes them: a sweep
+# that a Python session repeats or resumes skips tracing and compiling.
+_PROGRAMS: OrderedDict[tuple, dict] = OrderedDict()
+PROGRAMS_KEPT = 4
+
+
+def _program_key(run: TrainConfig, count: int, devices) -> tuple:
+    settings = config_to_json(run)
+    for name in (*MAY_CHANGE_ON_RESUME, *TRACED, "seed"):
+        settings.pop(name, None)
+    return (json.dumps(settings, sort_keys=True), repr(static_key(run)), count,
+            tuple(device.id for device in devices))  # fmt: skip
 
 
 class SweepProgram:
@@ -43,15 +81,28 @@ class SweepProgram:
         hparams = [run.hparams() for run in padded_runs]
         self.hparams = self._global(jax.tree.map(lambda *x: np.stack(x), *hparams))
         self.keys = self._global(np.stack([jax.random.PRNGKey(run.seed) for run in padded_runs]))
-        vmapped_init = jax.vmap(self.trainer.init)
-        self._init = jax.jit(vmapped_init, out_shardings=self.sharding)
-        self.state_shape = jax.eval_shape(vmapped_init, self.keys, self.hparams)
-        self._epoch = jax.jit(
-            jax.vmap(self.trainer.epoch),
-            in_shardings=(self.sharding, self.sharding),
-            out_shardings=(self.sharding, self.sharding),
-            donate_argnums=0,
-        )
+        key = _program_key(runs[0], len(padded_runs), self.devices)
+        if key in _PROGRAMS:
+            _PROGRAMS.move_to_end(key)
+        else:
+            vmapped_init = jax.vmap(self.trainer.init)
+            _PROGRAMS[key] = {
+                "init": jax.jit(vmapped_init, out_shardings=self.sharding),
+                "state_shape": jax.eval_shape(vmapped_init, self.keys, self.hparams),
+                "epoch": jax.jit(
+                    jax.vmap(self.trainer.epoch),
+                    in_shardings=(self.sharding, self.sharding),
+                    out_shardings=(self.sharding, self.sharding),
+                    donate_argnums=0,
+                ),
+                "compiled": None,
+            }
+            while len(_PROGRAMS) > PROGRAMS_KEPT:
+                _PROGRAMS.popitem(last=False)
+        self._parts = _PROGRAMS[key]
+        self._init = self._parts["init"]
+        self.state_shape = self._parts["state_shape"]
+        self._epoch = self._parts["epoch"]
 
     def _global(self, tree):
         """Host arrays as global arrays sharded over `runs` (each host supplies its part)."""
@@ -100,14 +151,30 @@ class SweepProgram:
         return distinct_buffers(self._init(self.keys, self.hparams))
 
     def compile(self, state):
-        self._compiled = self._epoch.lower(state, self.hparams).compile()
+        if self._parts["compiled"] is None:
+            self._parts["compiled"] = self._epoch.lower(state, self.hparams).compile()
+        self._compiled = self._parts["compiled"]
+
+    def dispatch(self, state):
+        """Start one epoch of every run; its metrics are computed in the background."""
+        return self._compiled(state, self.hparams)
+
+    def read(self, metrics) -> dict:
+        """An epoch's metrics on the host: one value per run (padding dropped)."""
+        return {name: value[: len(self.runs)] for name, value in self._host(metrics).items()}
+
+    def finite(self, state) -> np.ndarray:
+        """Per run, whether every float of its networks and optimizers is finite."""
+        return self._host(finite_state_per_run(state.sac))[: len(self.runs)]
+
+    def _host(self, tree):
+        if jax.process_count() > 1:
+            tree = multihost_utils.process_allgather(tree, tiled=True)
+        return jax.tree.map(np.asarray, tree)
 
     def epoch(self, state):
-        state, metrics = self._compiled(state, self.hparams)
-        if jax.process_count() > 1:
-            metrics = multihost_utils.process_allgather(metrics, tiled=True)
-        metrics = {name: np.asarray(value)[: len(self.runs)] for name, value in metrics.items()}
-        return state, metrics
+        state, metrics = self.dispatch(state)
+        return state, self.read(metrics)
 
 
 @dataclasses.dataclass
@@ -117,115 +184,200 @@ class SweepRecord:
     out: Path
     print_fn: Callable[[str], None]
     previous: list[dict]  # the rows of a stopped earlier run of this sweep, or none
+    stop: StopSignals
+    axes: list[str] = dataclasses.field(default_factory=list)  # what names a run in messages
     rows: list[dict] = dataclasses.field(default_factory=list)
     timings: list[dict] = dataclasses.field(default_factory=list)
+    diverged: set[int] = dataclasses.field(default_factory=set)  # runs, by index
 
 
-def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> None:
-    """Train one program to the last epoch from its latest checkpoint; append its rows.
+def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> str:
+    """Train one program to the last epoch from its newest whole checkpoint; append its
+    rows. Returns its status (finished, interrupted or terminated).
 
     Its entry in `record.timings` is updated after every epoch, so a stopped sweep keeps
     it."""
     base = program.trainer.config
-    rows, print_fn = record.rows, record.print_fn
+    print_fn, stop = record.print_fn, record.stop
     settings = [run_settings(run) for run in program.runs]  # once, not every epoch
-    state = program.init()
-    done = checkpointer.latest_step() or 0
-    if done:
-        state = checkpointer.restore_latest(state)
-        own = set(indices)
-        rows.extend(r for r in record.previous if r["run"] in own and r["epoch"] <= done)
-        print_fn(f"program {key}: resumed at epoch {done}")
+    own = set(indices)
+    previous = [row for row in record.previous if row["run"] in own]
+    with stop.mode(NOW):
+        state = program.init()
+    done = 0
+    with stop.mode(DEFER):
+        restored = checkpointer.restore_newest(
+            state, at_most=max((row["epoch"] for row in previous), default=0)
+        )
+        if restored is not None:
+            if restored.state is None:
+                reasons = "; ".join(f"epoch {step}: {why}" for step, why in restored.skipped)
+                raise RunError(f"no checkpoint of program {key} can be restored ({reasons}); "
+                               f"delete {record.out} to start over")  # fmt: skip
+            for step, why in restored.skipped:
+                moved = checkpointer.set_aside(step)
+                print_fn(f"program {key}: skipped the checkpoint of epoch {step} ({why}); "
+                         f"moved it to {moved}")  # fmt: skip
+            state, done = restored.state, restored.step
+            kept = [row for row in previous if row["epoch"] <= done]
+            record.rows.extend(kept)
+            record.diverged.update(row["run"] for row in kept if row.get("diverged"))
+            print_fn(f"program {key}: resumed at epoch {done}")
     timing = {"program": list(key), "runs": len(indices), "compile_s": 0.0, "train_s": 0.0,
               "epochs_trained": 0, "seconds_per_epoch": None}  # fmt: skip
     record.timings.append(timing)
-    if done < base.epochs:
+    if done >= base.epochs:
+        return "finished"
+    with stop.mode(NOW):
         start = time.perf_counter()
         program.compile(state)
         timing["compile_s"] = time.perf_counter() - start
         print_fn(f"program {key}: {len(indices)} runs (+{program.padded} padding), "
                  f"compiled in {timing['compile_s']:.1f} s")  # fmt: skip
-    for epoch in range(done + 1, base.epochs + 1):
-        start = time.perf_counter()
-        state, metrics = program.epoch(state)
-        seconds = time.perf_counter() - start
+
+    def finish(epoch: int, state, metrics, seconds: float) -> Epoch:
+        metrics = program.read(metrics)
+        finite = program.finite(state)
         timing["train_s"] += seconds
         timing["epochs_trained"] += 1
         timing["seconds_per_epoch"] = timing["train_s"] / timing["epochs_trained"]
+        rows = []
         for position, index in enumerate(indices):
-            rows.append({
-                "run": index, **settings[position], "epoch": epoch,
-                **{name: float(value[position]) for name, value in metrics.items()},
-                "epoch_seconds": seconds,
-            })  # fmt: skip
+            values = {name: float(value[position]) for name, value in metrics.items()}
+            bad = [name for name, value in values.items() if not np.isfinite(value)]
+            bad += [] if finite[position] else [PARAMETERS]
+            if bad and index not in record.diverged:
+                record.diverged.add(index)
+                described = ", ".join(f"{axis}={settings[position][axis]}" for axis in record.axes)
+                print_fn(f"  run {index} ({described}) diverged in epoch "
+                         f"{epoch}: {', '.join(bad)} not finite (NaN or Inf); it is marked "
+                         "diverged, the other runs go on")  # fmt: skip
+            rows.append({"run": index, **settings[position], "epoch": epoch, **values,
+                         "epoch_seconds": seconds,
+                         "diverged": index in record.diverged})  # fmt: skip
         success = metrics["eval_success_rate"]
         updates = len(indices) * base.cycles * base.updates / seconds
-        print_fn(f"  epoch {epoch:3d}/{base.epochs}  success mean {success.mean():6.1%} "
-                 f"min {success.min():6.1%} max {success.max():6.1%}  {seconds:6.1f} s  "
-                 f"{updates:,.0f} updates/s summed")  # fmt: skip
-        if jax.process_index() == 0:
-            write_csv(record.out / "results.csv", rows)
-        checkpointer.save(epoch, state)
+        diverged = sum(index in record.diverged for index in indices)
+        line = (f"  epoch {epoch:3d}/{base.epochs}  success mean {success.mean():6.1%} "
+                f"min {success.min():6.1%} max {success.max():6.1%}  {seconds:6.1f} s  "
+                f"{updates:,.0f} updates/s summed"
+                + (f"  ({diverged} diverged)" if diverged else ""))  # fmt: skip
+
+        def commit():
+            record.rows.extend(rows)
+            if jax.process_index() == 0:
+                write_csv(record.out / "results.csv", record.rows)
+            print_fn(line)
+
+        return Epoch(commit)
+
+    state, done, status = run_epochs(program.dispatch, state, done, base.epochs, checkpointer,
+                                     stop, finish, print_fn)  # fmt: skip
+    return status
 
 
-def _previous_rows(out: Path, settings: list[dict]) -> list[dict]:
-    """Rows of an earlier, stopped run of this sweep; refuses a directory of another sweep."""
-    if not (out / "checkpoints").exists():
+def _check_stored(out: Path, sweep: SweepConfig, settings: list[dict], programs) -> list[dict]:
+    """Rows of an earlier, stopped run of this sweep. Refuses a directory that holds
+    another sweep, or this sweep with other settings, or results it cannot resume."""
+    stored = read_json(out / "sweep.json")
+    if stored is None:
+        if (out / "checkpoints").exists():
+            raise ConfigError(f"{out} holds checkpoints but no sweep.json; choose another "
+                              "--name, or delete that directory to start over")  # fmt: skip
         return []
-    saved = out / "sweep.json"
-    if not saved.exists() or json.loads(saved.read_text())["runs"] != json.loads(
-        json.dumps(settings)
-    ):
+    swept = tuple(parse_grid(sweep.grid)) + tuple(parse_grid(tuple(stored.get("grid", ()))))
+    differences = settings_differences(stored["base"], sweep.base, swept)
+    refuse_changed_settings(out, differences, "--name", what="sweep")
+    if stored["runs"] != json.loads(json.dumps(settings)):
         raise ConfigError(
-            f"{out} holds checkpoints of a different sweep; choose another --name, "
-            "or delete that directory to start over"
+            f"{out} holds a different sweep (--grid {' '.join(stored.get('grid', [])) or '-'}, "
+            f"--seeds {stored.get('seeds')}: {len(stored['runs'])} runs; this one "
+            f"{' '.join(sweep.grid) or '-'}, --seeds {sweep.seeds}: {len(settings)} runs); "
+            "choose another --name, or delete that directory to start over"
         )
-    if not (out / "results.csv").exists():
-        return []
-    return read_rows(out / "results.csv")
+    rows = read_rows(out / "results.csv") if (out / "results.csv").exists() else []
+    before = stored.get("devices")
+    for number, (_, program, indices) in enumerate(programs):
+        if before and -len(indices) % before != program.padded:
+            raise ConfigError(
+                f"{out} was checkpointed with its runs padded for {before} devices; resume it "
+                f"with --devices {before}"
+            )
+        own = set(indices)
+        steps = Checkpointer(out / "checkpoints" / f"program-{number}").all_steps()
+        if not steps and any(row["run"] in own for row in rows):
+            raise ConfigError(
+                f"{out} holds results and no checkpoint to resume them from (a sweep with "
+                "--no-checkpoint, or its checkpoints were deleted); choose another --name, or "
+                "delete that directory to start over"
+            )
+    return rows
 
 
 def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
-    """Train every run of the sweep; write `results.csv` (run × epoch) and `summary.csv`."""
+    """Train every run of the sweep; write `results.csv` (run × epoch) and `summary.csv`.
+
+    Returns the directory, rows, summary, timings and status (finished, interrupted or
+    terminated). Raises `ConfigError` for what it refuses before training and
+    `RunError` for a fault during it, as `mjxher.run.train` does."""
     runs = expand(sweep)
     groups = group_runs(runs)
     devices = jax.devices()[: sweep.devices] if sweep.devices else jax.devices()
     if sweep.devices and sweep.devices > len(jax.devices()):
         raise ConfigError(f"--devices {sweep.devices}: only {len(jax.devices())} are available")
     is_main = jax.process_index() == 0
-    out = Path(sweep.base.out_dir) / (sweep.name or time.strftime("sweep-%Y%m%d-%H%M%S"))
+    name = check_name(sweep.name or time.strftime("sweep-%Y%m%d-%H%M%S"), "--name")
+    out = Path(sweep.base.out_dir) / name
     limit = sweep.memory_limit_gb * 2**30 if sweep.memory_limit_gb else None
     programs = [(key, SweepProgram([runs[i] for i in idx], devices), idx)
                 for key, idx in groups.items()]  # fmt: skip
     plans = [program.check_memory(limit) for _, program, _ in programs]  # before any compile
+    lock = open_directory(out, "--name") if is_main else None
+    try:
+        with StopSignals() as stop:
+            return _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> dict:
+    is_main = jax.process_index() == 0
+    base = sweep.base
+    settings = [run_settings(r) for r in runs]
+    previous = _check_stored(out, sweep, settings, programs)
     print_fn(f"sweep of {len(runs)} runs in {len(programs)} compiled program(s) on "
              f"{len(devices)} device(s): " + "; ".join(
                  f"{dict(zip(PROGRAM_KEY, key, strict=False))}"
                  f" × {len(idx)} runs" for key, _, idx in programs))  # fmt: skip
-    base = sweep.base
-    settings = [run_settings(r) for r in runs]
-    previous = _previous_rows(out, settings) if base.checkpoint else []
     if is_main:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "sweep.json").write_text(json.dumps({
+        write_json(out / "sweep.json", {
             "base": config_to_json(base), "grid": list(sweep.grid), "seeds": sweep.seeds,
-            "runs": settings, "memory_plan": plans, **provenance(),
-        }, indent=2) + "\n")  # fmt: skip
+            "runs": settings, "devices": len(devices), "memory_plan": plans, **provenance(),
+        })  # fmt: skip
 
-    record = SweepRecord(out, print_fn, previous)
+    axes = [*parse_grid(sweep.grid), *(["seed"] if sweep.seeds > 1 else [])] or ["seed"]
+    record = SweepRecord(out, print_fn, previous, stop, axes)
+    status = "finished"
     try:
         for number, (key, program, indices) in enumerate(programs):
             checkpointer = Checkpointer(out / "checkpoints" / f"program-{number}",
-                                        enabled=base.checkpoint)  # fmt: skip
+                                        base.keep_checkpoints, enabled=base.checkpoint)  # fmt: skip
             try:
-                _train_program(program, key, indices, checkpointer, record)
+                status = _train_program(program, key, indices, checkpointer, record)
             finally:
                 checkpointer.close()
-    except KeyboardInterrupt:
-        print_fn(f"interrupted: finished epochs are in {out}; rerun the same command to resume"
-                 if base.checkpoint else f"interrupted: finished epochs are in {out}")  # fmt: skip
-    summary = summarize_setups(record.rows)
-    if is_main:
-        write_csv(out / "summary.csv", summary)
-        (out / "timings.json").write_text(json.dumps(record.timings, indent=2) + "\n")
-    return {"dir": str(out), "rows": record.rows, "summary": summary, "timings": record.timings}
+            if status != "finished":
+                break
+    except KeyboardInterrupt:  # stopped while compiling or setting up a program
+        status = stop.status
+    finally:
+        summary = summarize_setups(record.rows)
+        if is_main:
+            write_csv(out / "summary.csv", summary)
+            write_json(out / "timings.json", record.timings)
+    if status != "finished":
+        how = "terminated (SIGTERM)" if status == "terminated" else "interrupted"
+        print_fn(f"{how}: the finished epochs are saved in {out}")
+    return {"dir": str(out), "rows": record.rows, "summary": summary, "timings": record.timings,
+            "status": status, "diverged": sorted(record.diverged)}  # fmt: skip

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 import numpy as np
@@ -13,14 +14,16 @@ from mjxher.run import summarize
 
 def read_rows(path: Path) -> list[dict]:
     """Every row of a results.csv, typed as it was written (a stopped sweep's, say)."""
-    kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int}
+    kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int,
+             "diverged": lambda text: text == "True"}  # fmt: skip
     with open(path, newline="") as f:
         return [{name: kinds.get(name, float)(value) for name, value in row.items()}
                 for row in csv.DictReader(f)]  # fmt: skip
 
 
 def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:
-    """Per setup (all settings but the seed): final and best success over seeds."""
+    """Per setup (all settings but the seed): final and best success over seeds, and how
+    many of its runs diverged (NaN or Inf; their success counts as measured)."""
     by_run: dict[int, list[dict]] = {}
     for row in rows:
         by_run.setdefault(row["run"], []).append(row)
@@ -46,14 +49,20 @@ def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:
             "best_success_max": float(np.max(best)),
             f"first_epoch_{int(target * 100)}_mean": float(np.mean(reached)) if reached else None,
             f"seeds_reaching_{int(target * 100)}": len(reached),
+            "diverged": sum(bool(history[-1].get("diverged")) for history in histories),
         })  # fmt: skip
     return summary
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
+    """Write `rows` to `path` whole (a temporary file, then an atomic rename); the columns
+    are every row's, in the order they first appear."""
     if not rows:
         return
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, list(rows[0]))
+    columns = list(dict.fromkeys(name for row in rows for name in row))
+    temporary = path.with_name(f".{path.name}.tmp")
+    with open(temporary, "w", newline="") as f:
+        writer = csv.DictWriter(f, columns)
         writer.writeheader()
         writer.writerows(rows)
+    os.replace(temporary, path)

@@ -1,28 +1,30 @@
-"""Sweeps: grids, one program per static setting, exactness against single runs, sharding."""
+"""Sweeps: grids, one program per static setting, exactness against single runs, sharding,
+and what a sweep survives (a stop, a resume with other settings, a second process, a
+diverging run).
+
+They use the closed-form Reacher's tiny protocol (tests/protocols.py); training through
+MJX is tested in test_training.py and for Panda."""
 
 import dataclasses
 import json
 import os
+import shlex
+import signal
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from fresh_process import run_script
+from protocols import TINY, TINY_FLAGS, cli
 
-from mjxher import ConfigError, TrainConfig
+from mjxher import ConfigError
 from mjxher.grid import SweepConfig, expand, group_runs
+from mjxher.lock import DirectoryLock
 from mjxher.run import train
 from mjxher.sweep import SweepProgram, run_sweep
+from mjxher.sweep_tables import read_rows
 
-# The sweep's machinery does not depend on the env, and the closed-form Reacher
-# compiles in seconds where an MJX program takes a minute or more on 2 cores: these
-# tests use it. Training through MJX is tested in test_training.py and for Panda.
-TINY = TrainConfig(
-    env="reacher-analytic", epochs=1, cycles=2, episodes=4, steps=10, updates=4,
-    batch_size=32, eval_episodes=8, buffer_capacity=2_000, hidden_sizes=(32, 32),
-    checkpoint=False,
-)  # fmt: skip
 COMPARED = ["eval_success_rate", "eval_return", "eval_final_distance", "critic_loss",
             "actor_loss", "q_mean", "entropy", "train_success_rate"]  # fmt: skip
 
@@ -72,31 +74,41 @@ def test_memory_plan_refuses_what_cannot_fit_and_names_what_to_shrink():
         program.check_memory(limit_bytes=100 * 2**20)
 
 
+GRID = ("strategy=future,final", "alpha=0.05,0.2", "reward=sparse,dense")
+
+
 @pytest.fixture(scope="module")
 def stopped_and_resumed(tmp_path_factory):
-    """A 2-epoch sweep stopped (Ctrl-C) after computing epoch 2 but before saving it,
-    then rerun with the same command: what both calls returned and printed."""
+    """A 2-epoch sweep from the command line, with its default (timestamped) name, stopped
+    by Ctrl-C while epoch 1 computes; then the command it printed to resume it; and the
+    same sweep straight, for reference."""
     out = tmp_path_factory.mktemp("sweep")
-    base = dataclasses.replace(TINY, epochs=2, checkpoint=True, out_dir=out)
-    grid = ("strategy=future,final", "alpha=0.05,0.2", "reward=sparse,dense")
-    sweep = SweepConfig(base=base, grid=grid, name="s")
-    real_epoch, seen = SweepProgram.epoch, []
+    argv = ["sweep", *TINY_FLAGS, "--epochs", "2", "--out-dir", str(out), "--grid", *GRID]
+    real_dispatch, dispatched = SweepProgram.dispatch, []
 
-    def epoch_then_interrupt(self, state):
-        state, metrics = real_epoch(self, state)
-        seen.append(metrics)
-        if len(seen) == 2:
-            raise KeyboardInterrupt
-        return state, metrics
+    def dispatch_then_ctrl_c(self, state):
+        result = real_dispatch(self, state)
+        dispatched.append(1)
+        if len(dispatched) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # while epoch 1 computes
+        return result
 
-    first_messages, messages = [], []
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(SweepProgram, "epoch", epoch_then_interrupt)
-        first = run_sweep(sweep, first_messages.append)
-    result = run_sweep(sweep, messages.append)
-    return SimpleNamespace(sweep=sweep, first=first["rows"], first_timings=first["timings"],
-                           first_messages=first_messages, seen=seen, result=result,
-                           messages=messages)  # fmt: skip
+        patch.setattr(SweepProgram, "dispatch", dispatch_then_ctrl_c)
+        code, stopped, _ = cli(*argv)
+    (sweep_dir,) = out.iterdir()
+    stopped_rows = read_rows(sweep_dir / "results.csv")
+    stopped_timings = json.loads((sweep_dir / "timings.json").read_text())
+    resume = shlex.split(stopped.splitlines()[-1].removeprefix("resume with: "))
+    resumed_code, resumed, _ = cli(*resume[2:])
+    base = dataclasses.replace(TINY, epochs=2, checkpoint=True, out_dir=out)
+    sweep = SweepConfig(base=base, grid=GRID, name=sweep_dir.name)
+    straight = run_sweep(dataclasses.replace(sweep, name="straight"), lambda *_: None)
+    result = {"dir": str(sweep_dir), "rows": read_rows(sweep_dir / "results.csv")}
+    return SimpleNamespace(sweep=sweep, argv=argv, code=code, stopped=stopped,
+                           stopped_rows=stopped_rows, stopped_timings=stopped_timings,
+                           resume=resume, resumed_code=resumed_code, resumed=resumed,
+                           result=result, straight=straight)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -124,35 +136,84 @@ def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
     out = Path(result["dir"])
     header = (out / "results.csv").read_text().splitlines()[0].split(",")
     for column in ("run", "strategy", "k", "alpha", "learning_rate", "gamma", "tau", "threshold",
-                   "reward", "seed", "epoch", "eval_success_rate"):  # fmt: skip
+                   "reward", "seed", "epoch", "eval_success_rate", "diverged"):  # fmt: skip
         assert column in header
     summary = (out / "summary.csv").read_text().splitlines()
     assert len(summary) == 1 + 8 and "final_success_mean" in summary[0]
-    assert "first_epoch_90_mean" in summary[0]
+    assert "first_epoch_90_mean" in summary[0] and "diverged" in summary[0]
 
 
-def test_a_stopped_sweep_resumes_where_it_stopped(stopped_and_resumed):
-    """The rerun restores epoch 1's checkpoint and rows, and computes epoch 2 again: the
-    same metrics as before the stop, bit for bit."""
+def test_a_stopped_sweep_keeps_its_epoch_and_prints_the_command_that_resumes_it(
+    stopped_and_resumed,
+):
+    """Ctrl-C during epoch 1: epoch 1 is finished and kept, the exit code is 130, and the
+    printed command (with the timestamped --name) resumes to the straight sweep's
+    numbers, bit for bit."""
     run = stopped_and_resumed
-    assert {row["epoch"] for row in run.first} == {1}
-    assert "rerun the same command" in run.first_messages[-1]
-    assert any("resumed at epoch 1" in m for m in run.messages)
+    assert run.code == 130 and "done (interrupted)" in run.stopped
+    name = Path(run.result["dir"]).name
+    assert name.startswith("sweep-")
+    assert run.resume == ["python", "train.py", *run.argv, "--name", name]
+    assert {row["epoch"] for row in run.stopped_rows} == {1}
+    assert sorted(row["run"] for row in run.stopped_rows) == list(range(8))
     # The stopped call still reports the time of the epoch it finished.
-    assert [t["epochs_trained"] for t in run.first_timings] == [1]
-    assert run.first_timings[0]["compile_s"] > 0 and run.first_timings[0]["train_s"] > 0
-    assert [t["epochs_trained"] for t in run.result["timings"]] == [1]
+    assert [t["epochs_trained"] for t in run.stopped_timings] == [1]
+    assert run.stopped_timings[0]["train_s"] > 0
+    assert run.resumed_code == 0 and "resumed at epoch 1" in run.resumed
     rows = run.result["rows"]
-    assert [row for row in rows if row["epoch"] == 1] == run.first  # read back from results.csv
-    second = [row for row in rows if row["epoch"] == 2]
-    assert sorted(row["run"] for row in second) == list(range(8))  # one program: position = run
-    for row in second:
-        for name in COMPARED:
-            assert row[name] == float(run.seen[1][name][row["run"]]), (name, row["run"])
+    assert [row for row in rows if row["epoch"] == 1] == run.stopped_rows
+    straight = [{k: v for k, v in row.items() if k != "epoch_seconds"}
+                for row in run.straight["rows"]]  # fmt: skip
+    assert [{k: v for k, v in row.items() if k != "epoch_seconds"} for row in rows] == straight
 
+
+def test_a_sweep_with_other_settings_is_refused_before_anything_changes(stopped_and_resumed):
+    run = stopped_and_resumed
+    out = Path(run.result["dir"])
+    before = {name: (out / name).read_bytes() for name in ("sweep.json", "results.csv")}
     other = dataclasses.replace(run.sweep, grid=("strategy=future",))
     with pytest.raises(ConfigError, match="different sweep"):
         run_sweep(other, lambda *_: None)
+    cycles = dataclasses.replace(run.sweep, base=dataclasses.replace(run.sweep.base, cycles=3))
+    with pytest.raises(ConfigError, match=r"--cycles \(stored 2, now 3\)"):
+        run_sweep(cycles, lambda *_: None)
+    assert {name: (out / name).read_bytes() for name in before} == before
+    alpha = dataclasses.replace(run.sweep, base=dataclasses.replace(run.sweep.base, alpha=0.3))
+    assert run_sweep(alpha, lambda *_: None)["status"] == "finished"  # alpha is swept: no change
+
+
+def test_a_second_process_on_a_sweep_is_refused(stopped_and_resumed):
+    run = stopped_and_resumed
+    with (
+        DirectoryLock(Path(run.result["dir"])),
+        pytest.raises(ConfigError, match=f"in use by another process \\(pid {os.getpid()}\\)"),
+    ):
+        run_sweep(run.sweep, lambda *_: None)
+
+
+def test_a_diverging_run_is_marked_and_the_others_are_unharmed(tmp_path):
+    """One absurd learning rate among 8 runs: its runs are marked diverged in both tables,
+    and every other run's results are bit for bit those of a sweep without it."""
+    base = dataclasses.replace(TINY, epochs=2, out_dir=tmp_path)
+    grids = {rate: ("strategy=future,final", "alpha=0.05,0.2", f"learning_rate=3e-4,{rate}")
+             for rate in ("1e3", "1e-3")}  # fmt: skip
+    messages = []
+    absurd = run_sweep(SweepConfig(base=base, grid=grids["1e3"], name="absurd"), messages.append)
+    sane = run_sweep(SweepConfig(base=base, grid=grids["1e-3"], name="sane"), lambda *_: None)
+    absurd_runs = [index for index, run in enumerate(expand(SweepConfig(base=base,
+                   grid=grids["1e3"]))) if run.learning_rate == 1e3]  # fmt: skip
+    assert absurd["diverged"] == absurd_runs == [1, 3, 5, 7] and sane["diverged"] == []
+    assert sum("diverged in epoch 1" in message for message in messages) == 4
+    rows = read_rows(tmp_path / "absurd" / "results.csv")
+    assert {row["run"] for row in rows if row["diverged"]} == set(absurd_runs)
+    for mine, theirs in zip(rows, sane["rows"], strict=True):
+        if mine["run"] not in absurd_runs:
+            same = {k: v for k, v in mine.items() if k != "epoch_seconds"}
+            assert same == {k: v for k, v in theirs.items() if k != "epoch_seconds"}
+    # Per setup, the number of its runs (seeds) that diverged.
+    assert [row["diverged"] for row in absurd["summary"]] == [
+        int(row["learning_rate"] == 1e3) for row in absurd["summary"]
+    ]
 
 
 SHARDED_SCRIPT = """

@@ -1,0 +1,134 @@
+"""A run's (or sweep's) directory: its name, its creation and lock, its stored settings.
+
+Everything here runs before anything is compiled, and every refusal is a
+`ConfigError` whose message is one line for the user. Files are written whole or
+not at all (`write_text`), so a run stopped at any instant leaves no half-written
+settings or tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shlex
+import sys
+from pathlib import Path
+
+from mjxher.config import ConfigError, TrainConfig
+from mjxher.lock import DirectoryInUse, DirectoryLock
+
+# Settings that may differ between a stopped run and the command that resumes it: how
+# long it trains, how it keeps checkpoints, and where its directory is. Every other
+# setting shapes the training itself, and a resume that changed one would mix two runs.
+MAY_CHANGE_ON_RESUME = ("epochs", "checkpoint", "keep_checkpoints", "out_dir", "run_name")
+
+
+# train.py's exit code for each way a run or sweep ends (2: refused before training).
+EXIT_CODES = {"finished": 0, "failed": 1, "diverged": 1, "interrupted": 130, "terminated": 143}
+
+
+class RunError(RuntimeError):
+    """A fault during a run (a failed save, unreadable checkpoints); the message says
+    what failed, where, and what is still saved."""
+
+
+def check_name(name: str, flag: str) -> str:
+    """`name` if it is one plain directory name, else a `ConfigError` naming `flag`."""
+    separators = {os.sep, os.altsep or os.sep}
+    if not name or name in (".", "..") or "\0" in name or any(s in name for s in separators):
+        raise ConfigError(
+            f"{flag} {name!r} must be a plain directory name inside --out-dir "
+            "(no '/', not '.' or '..')"
+        )
+    return name
+
+
+def open_directory(directory: Path, flag: str) -> DirectoryLock:
+    """Create `directory` (and its parents) and take its lock; a `ConfigError` when it
+    cannot be created or written, or when another process holds it."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(
+            f"cannot create {directory}: {error.strerror or error}; choose another --out-dir"
+        ) from None
+    try:
+        return DirectoryLock(directory).acquire()
+    except DirectoryInUse as error:
+        raise ConfigError(
+            f"{directory} is in use by another process (pid {error.holder or 'unknown'}); "
+            f"wait for it to end, or choose another {flag}"
+        ) from None
+    except OSError as error:
+        raise ConfigError(
+            f"cannot write in {directory}: {error.strerror or error}; choose another --out-dir"
+        ) from None
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write `path` whole: a temporary file beside it, then an atomic rename."""
+    temporary = path.with_name(f".{path.name}.tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
+
+
+def write_json(path: Path, value) -> None:
+    write_text(path, json.dumps(value, indent=2) + "\n")
+
+
+def config_to_json(config) -> dict:
+    return json.loads(json.dumps(dataclasses.asdict(config), default=str))
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def settings_differences(stored: dict, config: TrainConfig, ignore: tuple[str, ...] = ()) -> list:
+    """The settings of `config` that differ from `stored` (a `config_to_json` dict), as
+    `--flag (stored X, now Y)`, leaving out those that may change on resume and `ignore`.
+    A setting `stored` lacks (written before it existed) counts as its default."""
+    now = config_to_json(config)
+    defaults = config_to_json(TrainConfig())
+    differences = []
+    for name, value in now.items():
+        if name in MAY_CHANGE_ON_RESUME or name in ignore:
+            continue
+        before = stored.get(name, defaults.get(name))
+        if before != value:
+            differences.append(f"{_flag(name)} (stored {before!r}, now {value!r})")
+    return differences
+
+
+def refuse_changed_settings(
+    directory: Path, differences: list[str], flag: str, what: str = "run"
+) -> None:
+    """A `ConfigError` naming every difference, when there is one."""
+    if differences:
+        allowed = ", ".join(_flag(name) for name in MAY_CHANGE_ON_RESUME if name != "run_name")
+        raise ConfigError(
+            f"{directory} holds a {what} with other settings: {'; '.join(differences)}. Resume "
+            f"it with its own settings (only {allowed} may change), or choose another {flag}"
+        )
+
+
+def read_json(path: Path) -> dict | None:
+    """The JSON object in `path`, None when there is no such file; a `ConfigError` when
+    it cannot be read."""
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise ConfigError(
+            f"cannot read {path} ({error}); delete its directory to start over"
+        ) from None
+
+
+def resume_command(argv: list[str], flag: str, directory: str) -> str:
+    """The command that resumes a stopped run: `argv` as given, with `flag` naming its
+    directory unless `argv` already does (a default name carries a timestamp)."""
+    named = any(arg == flag or arg.startswith(f"{flag}=") for arg in argv)
+    script = sys.argv[0] if sys.argv[0].endswith("train.py") else "train.py"
+    return shlex.join(["python", script, *argv, *([] if named else [flag, Path(directory).name])])

@@ -1,0 +1,53 @@
+"""What the sweep and fault tests share: the tiny closed-form protocol, as settings and as
+the command line's flags (one program, compiled once per session and reused from the
+persistent compile cache by subprocesses), and train.py's main run in this process."""
+
+import contextlib
+import importlib.util
+import io
+from pathlib import Path
+
+from mjxher import TrainConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The sweep's machinery does not depend on the env, and the closed-form Reacher
+# compiles in seconds where an MJX program takes a minute or more on 2 cores.
+TINY = TrainConfig(
+    env="reacher-analytic", epochs=1, cycles=2, episodes=4, steps=10, updates=4,
+    batch_size=32, eval_episodes=8, buffer_capacity=2_000, hidden_sizes=(32, 32),
+    checkpoint=False,
+)  # fmt: skip
+
+# `train.py quick` (or `sweep`) with these flags trains TINY's program (epochs and
+# checkpoints apart).
+TINY_FLAGS = [
+    "--env", "reacher-analytic", "--cycles", "2", "--episodes", "4", "--steps", "10",
+    "--updates", "4", "--batch-size", "32", "--eval-episodes", "8",
+    "--buffer-capacity", "2000", "--hidden-sizes", "32", "32",
+]  # fmt: skip
+
+
+def _load_cli():
+    spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+CLI = _load_cli()
+
+
+def cli(*argv) -> tuple[int, str, str]:
+    """train.py's main in this process: its exit code, stdout and stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = CLI.main([str(arg) for arg in argv])
+    return code, out.getvalue(), err.getvalue()
+
+
+def one_error_line(err: str) -> str:
+    """The one line of stderr, which starts with `error: `."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    return lines[0]

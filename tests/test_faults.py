@@ -1,0 +1,362 @@
+"""What a run survives: bad names and directories, signals, damaged checkpoints, a failed
+save, a resume with other settings, a second process, divergence (docs/FAULTS.md).
+
+All on the tiny closed-form protocol: one program, compiled once for the session
+(subprocesses load it from the persistent compile cache)."""
+
+import contextlib
+import dataclasses
+import io
+import json
+import os
+import queue
+import resource
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import jax
+import pytest
+from protocols import CLI, ROOT, TINY, TINY_FLAGS, cli, one_error_line
+
+from mjxher import ConfigError
+from mjxher.checkpoint import Checkpointer
+from mjxher.lock import DirectoryLock
+from mjxher.run import read_history, train
+
+SINGLE = dataclasses.replace(TINY, epochs=2, checkpoint=True)
+TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
+
+
+def quiet(*_):
+    pass
+
+
+def without_times(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in TIMES} for row in rows]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A 2-epoch run trained straight: two checkpoints, two rows."""
+    out = tmp_path_factory.mktemp("runs")
+    config = dataclasses.replace(SINGLE, out_dir=out, run_name="straight")
+    train(config, print_fn=quiet, tensorboard=False)
+    return config
+
+
+def copy_of(finished, tmp_path, name="copy"):
+    shutil.copytree(finished.out_dir / finished.run_name, tmp_path / name)
+    return dataclasses.replace(finished, out_dir=tmp_path, run_name=name)
+
+
+def snapshot(run_dir: Path) -> dict:
+    return {str(p.relative_to(run_dir)): p.read_bytes() for p in sorted(run_dir.rglob("*"))
+            if p.is_file() and p.name != ".lock"}  # fmt: skip
+
+
+# Names and directories.
+
+
+@pytest.mark.parametrize("flag", ["--run-name", "sweep --name"])
+@pytest.mark.parametrize("name", ["../x", "a/b", "..", "."])
+def test_names_that_leave_the_out_dir_are_refused(flag, name, tmp_path):
+    out = tmp_path / "out"
+    command, _, option = flag.rpartition(" ")
+    code, _, err = cli(command or "quick", *TINY_FLAGS, "--out-dir", out, option, name)
+    assert code == 2
+    assert "must be a plain directory name" in one_error_line(err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # nothing made, in or beside it
+
+
+@pytest.mark.parametrize("command", ["quick", "sweep"])
+def test_an_out_dir_that_cannot_be_made_or_written_is_refused(command, tmp_path):
+    file = tmp_path / "file"
+    file.write_text("")
+    code, _, err = cli(command, *TINY_FLAGS, "--out-dir", file / "runs")
+    assert code == 2 and "Not a directory" in one_error_line(err)
+    if os.geteuid() != 0:  # root writes anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        code, _, err = cli(command, *TINY_FLAGS, "--out-dir", locked)
+        assert code == 2 and "Permission denied" in one_error_line(err)
+
+
+# Signals: train.py in a subprocess, the signal sent when a line appears.
+
+
+def start(*args, cache: str):
+    """train.py in a subprocess, its stdout lines in a queue (None at the end)."""
+    env = {
+        **os.environ,
+        "PYTHONUNBUFFERED": "1",
+        "JAX_PLATFORMS": "cpu",
+        "JAX_COMPILATION_CACHE_DIR": cache,
+        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
+    }
+    process = subprocess.Popen(
+        [sys.executable, "train.py", *map(str, args)], cwd=ROOT, env=env,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    lines: queue.Queue = queue.Queue()
+
+    def read():
+        for line in process.stdout:
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    return process, lines
+
+
+def signal_on(process, lines, prefix: str, signum: int, timeout: float = 300) -> list[str]:
+    """Send `signum` when a stdout line starts with `prefix`; every stdout line and the
+    exit code once the process ends."""
+    seen = []
+    while (line := lines.get(timeout=timeout)) is not None:
+        seen.append(line.rstrip("\n"))
+        if line.startswith(prefix):
+            process.send_signal(signum)
+            break
+    while (line := lines.get(timeout=timeout)) is not None:
+        seen.append(line.rstrip("\n"))
+    process.wait(timeout=timeout)
+    return seen
+
+
+@pytest.fixture(scope="module")
+def cache_dir(finished):  # the fixture compiled the program into the session's cache
+    return jax.config.jax_compilation_cache_dir
+
+
+def test_ctrl_c_while_compiling_stops_cleanly_and_says_how_to_resume(cache_dir, tmp_path):
+    process, lines = start("quick", *TINY_FLAGS, "--epochs", 2, "--out-dir", tmp_path,
+                           cache=cache_dir)  # fmt: skip
+    stdout = signal_on(process, lines, "compiling", signal.SIGINT)
+    stderr = process.stderr.read()
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and not any(line.startswith("epoch") for line in stdout)
+    (run_dir,) = tmp_path.iterdir()  # the default name, with its timestamp
+    assert json.loads((run_dir / "summary.json").read_text())["status"] == "interrupted"
+    assert stdout[-1] == "resume with: " + shlex.join(
+        ["python", "train.py", "quick", *TINY_FLAGS, "--epochs", "2", "--out-dir",
+         str(tmp_path), "--run-name", run_dir.name]
+    )  # fmt: skip
+
+
+def test_sigterm_finishes_the_epoch_in_flight_and_the_resume_is_exact(cache_dir, tmp_path):
+    """SIGTERM while epoch 2 computes: epoch 2 is kept, the run says so and exits 143;
+    the printed command resumes it, to the same numbers as 4 epochs straight."""
+    process, lines = start("quick", *TINY_FLAGS, "--epochs", 4, "--out-dir", tmp_path,
+                           cache=cache_dir)  # fmt: skip
+    stdout = signal_on(process, lines, "epoch   1/4", signal.SIGTERM)
+    stderr = process.stderr.read()
+    assert process.returncode == 143, stderr
+    assert "Traceback" not in stderr
+    (run_dir,) = tmp_path.iterdir()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["status"] == "terminated" and summary["epochs_done"] >= 2
+    done = summary["epochs_done"]
+    assert f"terminated (SIGTERM): epochs 1-{done} are saved in {run_dir}" in stdout
+    assert Checkpointer(run_dir / "checkpoints").latest_step() == done
+    assert [row["epoch"] for row in read_history(run_dir)] == list(range(1, done + 1))
+
+    command = shlex.split(stdout[-1].removeprefix("resume with: "))
+    assert command[:2] == ["python", "train.py"] and command[-2:] == ["--run-name", run_dir.name]
+    code, out, _ = cli(*command[2:])
+    assert code == 0 and f"resumed {run_dir} at epoch {done}" in out
+    straight = dataclasses.replace(SINGLE, epochs=4, out_dir=tmp_path / "straight")
+    train(straight, print_fn=quiet, tensorboard=False)
+    (straight_dir,) = (tmp_path / "straight").iterdir()
+    assert without_times(read_history(run_dir)) == without_times(read_history(straight_dir))
+
+
+# Damaged checkpoints.
+
+
+def largest_data_file(step_dir: Path) -> Path:
+    return max(step_dir.glob("default/ocdbt.process_0/d/*"), key=lambda p: p.stat().st_size)
+
+
+def truncate(step_dir: Path) -> None:
+    path = largest_data_file(step_dir)
+    os.truncate(path, path.stat().st_size // 2)
+
+
+def zero_bytes(step_dir: Path) -> None:
+    """Bytes that orbax reads back without an error, as wrong numbers."""
+    path = largest_data_file(step_dir)
+    with open(path, "r+b") as f:
+        f.seek(path.stat().st_size // 2)
+        f.write(bytes(64))
+
+
+def delete_manifest(step_dir: Path) -> None:
+    (step_dir / "default" / "manifest.ocdbt").unlink()
+
+
+@pytest.mark.parametrize("damage", [truncate, zero_bytes, delete_manifest])
+def test_a_damaged_checkpoint_falls_back_to_the_one_before(finished, tmp_path, damage):
+    config = copy_of(finished, tmp_path)
+    run_dir = tmp_path / "copy"
+    damage(run_dir / "checkpoints" / "2")
+    lines = []
+    summary = train(config, print_fn=lines.append, tensorboard=False)
+    skipped = [line for line in lines if line.startswith("skipped the checkpoint of epoch 2 (")]
+    assert (
+        len(skipped) == 1 and str(tmp_path / "copy" / "checkpoints-set-aside" / "2") in skipped[0]
+    )
+    assert f"resumed {run_dir} at epoch 1" in lines
+    assert summary["status"] == "finished"
+    # Epoch 2 is computed again from epoch 1's state: the same numbers as before.
+    straight = read_history(finished.out_dir / finished.run_name)
+    assert without_times(read_history(run_dir)) == without_times(straight)
+    assert Checkpointer(run_dir / "checkpoints").all_steps() == [1, 2]
+
+
+def test_no_readable_checkpoint_is_one_error_naming_each(finished, tmp_path):
+    copy_of(finished, tmp_path)
+    checkpoints = tmp_path / "copy" / "checkpoints"
+    truncate(checkpoints / "2")
+    delete_manifest(checkpoints / "1")
+    before = snapshot(tmp_path / "copy")
+    code, _, err = cli("quick", *TINY_FLAGS, "--epochs", 2, "--out-dir", tmp_path,
+                       "--run-name", "copy")  # fmt: skip
+    line = one_error_line(err)
+    assert code == 1 and "no checkpoint of" in line
+    assert "epoch 2: " in line and "epoch 1: " in line and "cannot be read" in line
+    assert snapshot(tmp_path / "copy") == before
+
+
+# A failed save.
+
+
+class FillsTheDisk(io.StringIO):
+    """stdout that, once epoch 1's line is written, limits the size of any file this
+    process writes (writes past it fail with EFBIG, as on a full disk)."""
+
+    def write(self, text):
+        if text.startswith("epoch   1/"):
+            resource.setrlimit(resource.RLIMIT_FSIZE, (16_384, resource.RLIM_INFINITY))
+        return super().write(text)
+
+
+def test_a_failed_save_is_one_error_and_keeps_the_last_good_checkpoint(finished, tmp_path):
+    """The disk fills up after epoch 1: the save of epoch 2 fails."""
+    argv = ["quick", *TINY_FLAGS, "--epochs", "3", "--out-dir", tmp_path, "--run-name", "full"]
+    run_dir = tmp_path / "full"
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # else the kernel kills us
+    out, err = FillsTheDisk(), io.StringIO()
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = CLI.main([str(arg) for arg in argv])
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+    assert code == 1
+    assert one_error_line(err.getvalue()) == (
+        f"error: could not save the checkpoint of epoch 2 to {run_dir / 'checkpoints' / '2'}: "
+        "File too large (the checkpoint of epoch 1 is intact)"
+    )
+    assert [row["epoch"] for row in read_history(run_dir)] == [1]  # no row without its state
+    assert Checkpointer(run_dir / "checkpoints").all_steps() == [1]
+    assert json.loads((run_dir / "summary.json").read_text())["status"] == "failed"
+    code, out, _ = cli(*argv)  # space again: the same command resumes
+    assert code == 0 and f"resumed {run_dir} at epoch 1" in out
+    assert [row["epoch"] for row in read_history(run_dir)] == [1, 2, 3]
+
+
+# A resume with other settings.
+
+
+@pytest.mark.parametrize(
+    "change, named",
+    [({"hidden_sizes": (64, 64)}, "--hidden-sizes (stored [32, 32], now [64, 64])"),
+     ({"alpha": 0.1}, "--alpha (stored 0.05, now 0.1)"),
+     ({"strategy": "final"}, "--strategy (stored 'future', now 'final')"),
+     ({"env": "reacher"}, "--env (stored 'reacher-analytic', now 'reacher')")],
+)  # fmt: skip
+def test_a_resume_with_other_settings_is_refused_before_anything_changes(finished, change, named):
+    run_dir = finished.out_dir / finished.run_name
+    before = snapshot(run_dir)
+    with pytest.raises(ConfigError) as error:
+        train(dataclasses.replace(finished, **change), print_fn=quiet, tensorboard=False)
+    assert named in str(error.value) and "--epochs" in str(error.value)  # what may change
+    assert snapshot(run_dir) == before
+
+
+def test_the_command_line_refuses_other_settings_in_one_line(finished):
+    code, _, err = cli("quick", *TINY_FLAGS, "--hidden-sizes", 64, 64, "--epochs", 3,
+                       "--out-dir", finished.out_dir, "--run-name", finished.run_name)  # fmt: skip
+    assert code == 2 and "--hidden-sizes (stored [32, 32], now [64, 64])" in one_error_line(err)
+
+
+# A second process.
+
+HOLD_LOCK = """
+import importlib.util, sys, time
+spec = importlib.util.spec_from_file_location("lock", sys.argv[1])
+lock = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(lock)
+held = lock.DirectoryLock(sys.argv[2]).acquire()
+print("locked", flush=True)
+time.sleep(600)
+"""
+
+
+def test_a_second_process_is_refused_until_the_first_ends_even_by_kill_9(finished, tmp_path):
+    config = copy_of(finished, tmp_path)
+    run_dir = tmp_path / "copy"
+    with DirectoryLock(run_dir), pytest.raises(ConfigError, match=f"pid {os.getpid()}"):
+        train(config, print_fn=quiet, tensorboard=False)
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, ROOT / "mjxher" / "lock.py",
+                               run_dir], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline() == "locked\n"
+        before = snapshot(run_dir)
+        with pytest.raises(ConfigError) as error:
+            train(config, print_fn=quiet, tensorboard=False)
+        assert f"{run_dir} is in use by another process (pid {holder.pid})" in str(error.value)
+        assert snapshot(run_dir) == before
+    finally:
+        holder.kill()  # SIGKILL: no chance to clean up
+        holder.wait()
+    assert train(config, print_fn=quiet, tensorboard=False)["status"] == "finished"
+
+
+# Divergence.
+
+
+def test_a_diverged_run_stops_and_names_the_epoch_and_the_quantities(tmp_path):
+    code, out, _ = cli("quick", *TINY_FLAGS, "--epochs", 2, "--learning-rate", "1e3",
+                       "--alpha", "1e6", "--out-dir", tmp_path, "--run-name", "nan")  # fmt: skip
+    assert code == 1
+    (line,) = [line for line in out.splitlines() if line.startswith("diverged in epoch 1: ")]
+    assert "parameters" in line and "not finite" in line
+    summary = json.loads((tmp_path / "nan" / "summary.json").read_text())
+    assert summary["status"] == "diverged" and summary["diverged"]["epoch"] == 1
+    assert summary["epochs_done"] == 0 and read_history(tmp_path / "nan") == []
+    assert Checkpointer(tmp_path / "nan" / "checkpoints").all_steps() == []
+
+
+def test_a_run_that_diverges_later_keeps_its_last_good_checkpoint(monkeypatch, tmp_path):
+    import mjxher.run
+
+    real, calls = mjxher.run.finite_state, []
+
+    def finite_until_epoch_2(sac_state):
+        calls.append(1)
+        return real(sac_state) & (len(calls) < 2)
+
+    monkeypatch.setattr(mjxher.run, "finite_state", finite_until_epoch_2)
+    config = dataclasses.replace(SINGLE, epochs=3, out_dir=tmp_path, run_name="late")
+    summary = train(config, print_fn=quiet, tensorboard=False)
+    assert summary["status"] == "diverged" and summary["epochs_done"] == 1
+    assert summary["diverged"]["epoch"] == 2 and summary["diverged"]["quantities"] == ["parameters"]
+    assert Checkpointer(tmp_path / "late" / "checkpoints").all_steps() == [1]
+    assert [row["epoch"] for row in read_history(tmp_path / "late")] == [1]
