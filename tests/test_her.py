@@ -128,17 +128,53 @@ def test_insert_mode_capacity_counts_copies(reacher):
     assert buffer.capacity <= 1_000
 
 
-@pytest.mark.parametrize("strategy", ["future", "final", "episode"])
-def test_relabelled_rewards_equal_the_env_reward(reacher, strategy):
-    rng = np.random.default_rng(0)
-    obs = rng.uniform(-0.02, 0.02, (6, T + 1, 10)).astype(np.float32)  # near misses and hits
-    buffer = EpisodeBuffer(6, T, 10, 2, 2)
-    state = buffer.add(buffer.init(), jnp.asarray(obs), jnp.zeros((6, T, 2)))
+def indexed_episodes(count: int, seed: int = 0):
+    """Reacher-shaped episodes of near misses and hits whose free entries (obs[0], obs[1],
+    which no goal reads) hold the buffer slot and the time index."""
+    rng = np.random.default_rng(seed)
+    obs = rng.uniform(-0.02, 0.02, (count, T + 1, 10)).astype(np.float32)
+    obs[..., 0] = np.arange(count)[:, None]
+    obs[..., 1] = np.arange(T + 1)[None, :]
+    return jnp.asarray(obs), jnp.zeros((count, T, 2))
+
+
+@pytest.mark.parametrize(
+    "strategy, relabel", [("future", "sample"), ("final", "sample"), ("episode", "sample"),
+                          ("future", "insert")],
+)  # fmt: skip
+def test_rewards_read_the_stored_next_achieved_goal(reacher, strategy, relabel):
+    """Row by row, the reward is the env's reward for the achieved goal stored at (episode,
+    t + 1) under the row's goal, and that goal is the stored desired goal at (episode, t) or
+    an achieved goal of the episode that the strategy allows."""
+    copies = her.insert_copies(strategy, 4) if relabel == "insert" else 0
+    buffer = EpisodeBuffer(6, T, 10, 2, 2, copies)
+    obs, actions = indexed_episodes(6)
+    sid = jnp.int32(her.strategy_id(strategy))
+    state = store_episodes(reacher, buffer, buffer.init(), obs, actions, jax.random.PRNGKey(3), sid)
     batch = sample(reacher, buffer, state, strategy, k=4, batch=8192)
-    achieved_next = np.asarray(reacher.achieved_goal(batch.next_obs))
-    goal = np.asarray(reacher.desired_goal(batch.next_obs))
-    expected = np.where(np.linalg.norm(achieved_next - goal, axis=-1) < THRESHOLD, 0.0, -1.0)
+
+    episode, t = np.rint(np.asarray(batch.obs[:, :2])).astype(int).T
+    np.testing.assert_array_equal(np.asarray(batch.next_obs[:, :2]), np.stack([episode, t + 1], 1))
+    stored = np.asarray(state.obs)
+    achieved = np.asarray(reacher.achieved_goal(state.obs))  # [episode, T + 1, goal]
+    goal = np.asarray(reacher.desired_goal(batch.obs))
+    np.testing.assert_allclose(reacher.desired_goal(batch.next_obs), goal, atol=1e-7)
+
+    relabelled = np.asarray(batch.relabelled)
+    assert 0.3 < relabelled.mean() < 0.9
+    own = np.asarray(reacher.desired_goal(stored[episode, t]))
+    np.testing.assert_array_equal(goal[~relabelled], own[~relabelled])
+    # The relabelled goal's time index t': the one stored achieved goal it equals.
+    distance = np.linalg.norm(achieved[episode] - goal[:, None], axis=-1)  # [rows, T + 1]
+    goal_t = distance.argmin(axis=1)
+    assert distance[relabelled, goal_t[relabelled]].max() < 1e-7
+    allowed = {"future": goal_t > t, "final": goal_t == T, "episode": goal_t >= 1}[strategy]
+    assert allowed[relabelled].all()
+
+    next_achieved = achieved[episode, t + 1]
+    expected = np.where(np.linalg.norm(next_achieved - goal, axis=-1) < THRESHOLD, 0.0, -1.0)
     np.testing.assert_array_equal(np.asarray(batch.reward), expected)
     assert 0.05 < (expected == 0).mean() < 0.95  # both outcomes occur
-    # The goal written into obs and next_obs is the same.
-    np.testing.assert_allclose(reacher.desired_goal(batch.obs), goal, atol=1e-7)
+    # The check tells t + 1 from t: read at t, a good share of the rewards would differ.
+    at_t = np.where(np.linalg.norm(achieved[episode, t] - goal, axis=-1) < THRESHOLD, 0.0, -1.0)
+    assert (at_t != expected).mean() > 0.1
