@@ -1,0 +1,39 @@
+"""Importing the project starts no JAX backend: `jax.distributed.initialize` must be able
+to run after every import (train.py imports first, then initialises for --distributed)."""
+
+from fresh_process import run_script
+
+IMPORT_ALL = """
+import importlib, importlib.util, json, pkgutil, sys
+from jax._src import xla_bridge  # backends_are_initialized: no public equivalent
+
+def imported(name):
+    return importlib.import_module(name)
+
+first = None
+names = []
+for package in ("mjxher", "envs", "benchmarks"):
+    names.append(package)
+    imported(package)
+    names += [info.name for info in pkgutil.walk_packages(sys.modules[package].__path__,
+                                                           package + ".")]
+for name in [*names, "train.py"]:
+    if name == "train.py":
+        spec = importlib.util.spec_from_file_location("train_cli", "train.py")
+        spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    else:
+        imported(name)
+    if first is None and xla_bridge.backends_are_initialized():
+        first = name
+print(json.dumps({"modules": names, "first_to_start_a_backend": first}))
+"""
+
+
+def test_importing_every_module_and_train_py_starts_no_jax_backend():
+    result = run_script(IMPORT_ALL, JAX_PLATFORMS="cpu")
+    modules = result["modules"]
+    # The walk found the packages' modules (a broken walk would pass vacuously).
+    for name in ("mjxher.sac", "mjxher.networks", "mjxher.sweep", "envs.reacher_analytic",
+                 "envs.panda", "benchmarks.common"):  # fmt: skip
+        assert name in modules, name
+    assert result["first_to_start_a_backend"] is None, result["first_to_start_a_backend"]
