@@ -57,7 +57,8 @@ def test_numpy_policy_matches_the_jax_actor(path):
     obs = observations(policy, 20_000)
     numpy_actions = policy(obs)
     jax_actions = np.asarray(jax_actor(policy)(obs))
-    assert numpy_actions.dtype == np.float32 and numpy_actions.shape == (20_000, 2)
+    assert numpy_actions.dtype == np.float32
+    assert numpy_actions.shape == (20_000, policy.layout["action"]["size"])
     np.testing.assert_allclose(numpy_actions, jax_actions, atol=1e-5, rtol=0)
     assert np.abs(numpy_actions).max() > 0.9  # saturated actions are among those compared
     # One observation at a time gives the batch's rows.
@@ -67,12 +68,13 @@ def test_numpy_policy_matches_the_jax_actor(path):
 def test_numpy_normaliser_is_the_identity_before_any_data():
     """An actor exported before training saw data: no division by the eps floor."""
     policy = NumpyPolicy.load(EXPORTED[0])
+    size = policy.observation_size
     fresh = NumpyPolicy(
         policy.hidden, policy.mu, policy.sigma, np.zeros((), np.float32),
-        np.zeros(10, np.float32), np.zeros(10, np.float32), policy.layout,
+        np.zeros(size, np.float32), np.zeros(size, np.float32), policy.layout,
     )  # fmt: skip
     obs = observations(policy, 1000, seed=1)
-    want = normalizer.normalize(normalizer.init(10), jnp.asarray(obs))
+    want = normalizer.normalize(normalizer.init(size), jnp.asarray(obs))
     np.testing.assert_allclose(fresh.normalize(obs), np.asarray(want), atol=1e-6)
     np.testing.assert_allclose(fresh(obs), np.asarray(jax_actor(fresh)(obs)), atol=1e-5)
 
@@ -125,9 +127,10 @@ spec = importlib.util.spec_from_file_location("policy", {str(POLICY_FILE)!r})
 policy_module = sys.modules["policy"] = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(policy_module)
 policy = policy_module.NumpyPolicy.load({str(EXPORTED[0])!r})
-print(policy(np.zeros(10, np.float32)).tolist())
+print(policy(np.zeros(policy.observation_size, np.float32)).tolist())
 """
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    want = NumpyPolicy.load(EXPORTED[0])(np.zeros(10, np.float32))
+    policy = NumpyPolicy.load(EXPORTED[0])
+    want = policy(np.zeros(policy.observation_size, np.float32))
     np.testing.assert_allclose(json.loads(out.stdout), want, atol=1e-7)
