@@ -11,7 +11,7 @@ import numpy as np
 import tyro
 
 from mjxher.config import ConfigError
-from mjxher.grid import STATIC, TRACED
+from mjxher.grid import STATIC, TRACED, parse_grid
 from mjxher.sweep_tables import read_rows
 
 SETTINGS = (*TRACED, *STATIC)
@@ -29,6 +29,8 @@ class PlotConfig:
     """Figure title (default: the folders' names)."""
     label_by: tuple[str, ...] = ()
     """Settings that name a setup in the legend (default: those that differ between setups)."""
+    select: tuple[str, ...] = ()
+    """Only the runs with these settings, as name=v1,v2,... (a sweep grid's syntax)."""
 
 
 def read_epochs(folder: Path) -> list[dict]:
@@ -79,6 +81,8 @@ def plot(config: PlotConfig) -> Path:
     if not config.dirs:
         raise ConfigError("give at least one run or sweep folder")
     rows = [row for folder in config.dirs for row in read_epochs(Path(folder))]
+    for name, values in parse_grid(config.select).items():
+        rows = [row for row in rows if row.get(name) in values]
     if not rows:
         raise ConfigError(f"{', '.join(map(str, config.dirs))}: no finished epochs to plot")
     figure, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)

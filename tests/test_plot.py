@@ -54,6 +54,13 @@ def test_a_folder_without_results_gets_one_error_line(tmp_path):
     assert not (tmp_path / "f.png").exists()
 
 
+def test_select_keeps_only_the_named_setups(tmp_path):
+    out = plot(PlotConfig(dirs=(SWEEP,), out=tmp_path / "f.png", select=("strategy=none",)))
+    assert out.exists()
+    with pytest.raises(ConfigError, match="no finished epochs"):
+        plot(PlotConfig(dirs=(SWEEP,), out=tmp_path / "g.png", select=("strategy=final",)))
+
+
 def test_an_unknown_legend_setting_is_refused():
     with pytest.raises(ConfigError, match="--label-by colour"):
         setups(read_epochs(SWEEP), ("colour",))
