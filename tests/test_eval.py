@@ -1,0 +1,199 @@
+"""train.py eval and export on trained checkpoints: a run's kept epochs, a sweep's runs,
+the exported policy against the checkpoint's, videos, and the clear errors.
+
+A tiny closed-form Reacher run and sweep (compiled in seconds) stand in for real ones;
+the transfer tests use the committed exported policies of a real run."""
+
+import contextlib
+import csv
+import dataclasses
+import importlib.util
+import io
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from mjxher import TrainConfig, Trainer
+from mjxher.evaluate import EvalConfig, find_run, restore_policy, saved_epochs
+from mjxher.evaluate import main as eval_main
+from mjxher.export import ExportConfig
+from mjxher.export import main as export_main
+from mjxher.grid import SweepConfig
+from mjxher.policy import NumpyPolicy
+from mjxher.run import train
+from mjxher.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = TrainConfig(
+    env="reacher-analytic", epochs=2, cycles=2, episodes=4, steps=10, updates=4,
+    batch_size=32, eval_episodes=8, buffer_capacity=2_000, hidden_sizes=(32, 32),
+    keep_checkpoints=2, run_name="tiny",
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("runs")
+    train(dataclasses.replace(TINY, out_dir=out), print_fn=lambda *_: None, tensorboard=False)
+    return out / "tiny"
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory) -> Path:
+    """Two runs in one program that differ in their threshold: 1.5 m is more than the arm
+    can ever be from the target (0.21 + 0.2), so every episode of run 1 succeeds."""
+    out = tmp_path_factory.mktemp("sweeps")
+    base = dataclasses.replace(TINY, epochs=1, out_dir=out)
+    run_sweep(SweepConfig(base=base, grid=("threshold=0.015,1.5",), name="sw"), lambda *_: None)
+    return out / "sw"
+
+
+def _load_train_py():
+    spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+TRAIN_PY = _load_train_py()
+
+
+def in_process(*args) -> subprocess.CompletedProcess:
+    """train.py's main in this process (no new interpreter to start), as a finished run."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = TRAIN_PY.main([str(arg) for arg in args])
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+
+
+def run_cli(*args, **env):
+    return subprocess.run(
+        [sys.executable, "train.py", *map(str, args)], cwd=ROOT, capture_output=True,
+        text=True, timeout=600, env={**os.environ, **env},
+    )  # fmt: skip
+
+
+def one_error_line(out) -> str:
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), out.stderr
+    return lines[0]
+
+
+def test_eval_reports_the_last_or_a_chosen_epoch(run_dir):
+    assert saved_epochs(run_dir / "checkpoints") == [1, 2]
+    lines = []
+    assert eval_main(EvalConfig(run_dir, episodes=16), print_fn=lines.append) == 0
+    assert "epoch 2: success" in lines[-1] and "average return" in lines[-1]
+    lines.clear()
+    eval_main(EvalConfig(run_dir, epoch=1, episodes=16), print_fn=lines.append)
+    assert "epoch 1: success" in lines[-1]
+    # The epoch's logged evaluation is quoted beside the new one.
+    logged = json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[0])
+    assert f"after this epoch: {logged['eval_success_rate']:.1%}" in lines[-1]
+
+
+def test_restored_policy_is_the_checkpoints_actor_and_normaliser(run_dir):
+    """Restoring only the actor and normaliser gives what the whole state holds."""
+    import orbax.checkpoint as ocp
+
+    trainer = Trainer(TINY)
+    like = jax.eval_shape(trainer.init, jax.random.PRNGKey(0), TINY.hparams())
+    options = ocp.CheckpointManagerOptions(read_only=True)
+    manager = ocp.CheckpointManager((run_dir / "checkpoints").absolute(), options=options)
+    full = manager.restore(1, args=ocp.args.StandardRestore(like))
+    manager.close()
+    policy = restore_policy(find_run(run_dir), epoch=1)
+    for got, want in [(policy.actor_params, full.sac.actor_params),
+                      (policy.obs_stats, dataclasses.asdict(full.sac.normalizer))]:  # fmt: skip
+        jax.tree.map(np.testing.assert_array_equal, got, jax.tree.map(np.asarray, want))
+    assert float(policy.obs_stats["count"]) > 0
+
+
+def test_export_writes_the_checkpoints_policy(run_dir, tmp_path):
+    """The exported file acts as the checkpoint's JAX policy does, to 1e-5."""
+    out = tmp_path / "policy.npz"
+    assert export_main(ExportConfig(run_dir, out=out), print_fn=lambda *_: None) == 0
+    numpy_policy = NumpyPolicy.load(out)
+    restored = restore_policy(find_run(run_dir))
+    assert numpy_policy.layout["provenance"]["epoch"] == 2
+    obs = np.random.default_rng(0).normal(0, 0.5, (4096, 10)).astype(np.float32)
+    act = jax.jit(lambda o: Trainer(TINY).sac.act(restored.sac_state(), o, None))
+    np.testing.assert_allclose(numpy_policy(obs), np.asarray(act(obs)), atol=1e-5)
+
+
+def test_sweep_eval_every_run_into_a_csv_or_one_run(sweep_dir):
+    lines = []
+    assert eval_main(EvalConfig(sweep_dir, episodes=16), print_fn=lines.append) == 0
+    with open(sweep_dir / "eval-epoch1.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert [(row["run"], row["epoch"], row["episodes"]) for row in rows] == [
+        ("0", "1", "16"), ("1", "1", "16")]  # fmt: skip
+    success = [float(row["eval_success_rate"]) for row in rows]
+    assert success[1] == 1.0 and success[0] < 1.0  # each run evaluated with its threshold
+    lines.clear()
+    eval_main(EvalConfig(sweep_dir, run=1, episodes=16), print_fn=lines.append)
+    assert "run 1, epoch 1: success 100.0%" in lines[-1]
+
+
+def test_sweep_export_takes_the_runs_slice(sweep_dir, tmp_path):
+    policies = []
+    for index in (0, 1):
+        out = tmp_path / f"run{index}.npz"
+        export_main(ExportConfig(sweep_dir, out=out, run=index), print_fn=lambda *_: None)
+        policies.append(NumpyPolicy.load(out))
+    assert [p.layout["threshold"] for p in policies] == [0.015, 1.5]
+    assert not np.array_equal(policies[0].hidden[0][0], policies[1].hidden[0][0])
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["eval", "{tmp}/missing"], "is not a directory"),
+        (["eval", "{tmp}"], "neither a run directory"),
+        (["eval", "{nockpt}"], "has no checkpoint"),
+        (["export", "{nockpt}", "--out", "{tmp}/p.npz"], "has no checkpoint"),
+        (["eval", "{run}", "--epoch", "7"], "--epoch 7: {run} has checkpoints of epochs 1, 2"),
+        (["eval", "{run}", "--run", "0"], "--run applies to sweep directories"),
+        (["export", "{sweep}"], "is a sweep of 2 runs: choose one with --run I"),
+        (["eval", "{sweep}", "--run", "5"], "--run 5: the sweep has runs 0 to 1"),
+        (["eval", "{run}", "--video", "{tmp}/v.avi"], "write a .gif or .mp4 file"),
+        (["eval", "{run}", "--episodes", "0"], "--episodes must be >= 1"),
+    ],
+)
+def test_bad_input_gives_one_error_line_and_exit_2(args, message, run_dir, sweep_dir, tmp_path):
+    nockpt = tmp_path / "nockpt"  # a run trained with --no-checkpoint: settings, no state
+    nockpt.mkdir()
+    (nockpt / "config.json").write_text((run_dir / "config.json").read_text())
+    names = {"tmp": tmp_path, "run": run_dir, "sweep": sweep_dir, "nockpt": nockpt}
+    line = one_error_line(in_process(*(arg.format(**names) for arg in args)))
+    assert message.format(**names) in line, line
+    assert not (tmp_path / "p.npz").exists()
+
+
+def test_the_command_line_prints_nothing_but_the_error(run_dir):
+    """In a fresh process, where orbax's own notices would reach stderr too."""
+    line = one_error_line(run_cli("eval", run_dir, "--epoch", "7"))
+    assert line == f"error: --epoch 7: {run_dir} has checkpoints of epochs 1, 2"
+
+
+def test_video_renders_the_episodes(run_dir, tmp_path):
+    """A GIF through MuJoCo's renderer (EGL; Mesa's software EGL on a CPU)."""
+    pytest.importorskip("imageio")
+    import imageio.v3 as iio
+
+    out = tmp_path / "tiny.gif"
+    done = run_cli("eval", run_dir, "--episodes", "16", "--video", out, "--video-episodes", "2",
+                   "--video-size", "64", "48", MUJOCO_GL="egl")  # fmt: skip
+    if done.returncode == 2 and "cannot render" in done.stderr:
+        pytest.skip(done.stderr.strip())
+    assert done.returncode == 0, done.stderr
+    assert f"2 episodes, {2 * (TINY.steps + 1)} frames" in done.stdout  # every step of both
+    frames = iio.imread(out)  # (the GIF writer merges repeated frames)
+    assert frames.shape[1:] == (48, 64, 3) and len(frames) > 1
+    assert np.abs(np.diff(frames.astype(np.int16), axis=0)).max() > 0  # the arm moves
