@@ -33,7 +33,7 @@ def test_help_documents_every_option():
         (["--env", "hopper"], "--env 'hopper' is unknown"),
         (["--k", "-1"], "--k must be >= 0"),
         (["--threshold", "0"], "--threshold must be > 0"),
-        (["--batch-size", "4096", "--buffer-capacity", "1000"], "larger than the buffer"),
+        (["--batch-size", "4096", "--buffer-capacity", "4000"], "larger than the buffer"),
         (["--gamma", "1.5"], "--gamma must be in"),
         (["--relabel", "insert", "--k", "8", "--buffer-capacity", "5000"], "cannot hold one cycle"),
         (["--learning-rate", "inf"], "--learning-rate must be finite"),
