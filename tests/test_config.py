@@ -137,6 +137,7 @@ def test_an_insert_mode_trainer_refuses_traced_strategies_even_under_vmap():
 
 def test_report_is_the_reports_algorithm_and_quick_keeps_the_improvements():
     assert REPORT.relabel == "insert" and not REPORT.normalize_observations
-    assert (REPORT.epochs, REPORT.eval_episodes, REPORT.k, REPORT.strategy) == (40, 500, 4, "future")
+    protocol = (REPORT.epochs, REPORT.eval_episodes, REPORT.k, REPORT.strategy)
+    assert protocol == (40, 500, 4, "future")
     assert QUICK.relabel == "sample" and QUICK.normalize_observations
     assert dataclasses.replace(QUICK, epochs=40, eval_episodes=500) == TrainConfig()
