@@ -28,15 +28,12 @@ class Reacher(GoalEnv):
     default_threshold = 0.015
     frame_skip = 2
     target_radius = 0.2
-    mjx_ls_iterations = 1
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None):
         super().__init__(reward_type, threshold)
+        # The MJCF's solver settings (no warm start, 1 Newton iteration, no
+        # line-search steps) give MJX a step without loops, exact in float32 too.
         self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
-        # MJX runs the line search as a scan of this many conditionals per Newton
-        # iteration; 1 reproduces the reference in MJX (the parity tests), where the
-        # MJCF keeps the 3 that MuJoCo C 4.1 needs.
-        self.mj_model.opt.ls_iterations = self.mjx_ls_iterations
         self.model = mjx.put_model(self.mj_model)
         self._fingertip = self.mj_model.body("fingertip").id
 

@@ -3,20 +3,18 @@
 Its trajectories against Gymnasium's are in test_reacher_env.py, beside the MJX ones.
 """
 
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
+from reacher_reference import load_references
 
 from envs import make_env
 from envs.reacher import MODEL_PATH
 from envs.reacher_analytic import ArmParameters
 
-ROOT = Path(__file__).resolve().parents[1]
 # float64 needs its own process: the suite runs in float32.
 ACCELERATION_SCRIPT = """
 import json
@@ -45,7 +43,8 @@ print(json.dumps({"error": worst, "limited": int(limited)}))
 
 def test_accelerations_match_mujoco_c_with_and_without_the_limit():
     """2,000 random states, 132 with joint1 past its limit: MuJoCo's forward dynamics
-    (its solver converges on one scalar constraint) against the closed form, float64."""
+    with the MJCF's solver settings (one Newton step from the unconstrained
+    acceleration, exact for one scalar constraint) against the closed form, float64."""
     result = run_script(ACCELERATION_SCRIPT, JAX_ENABLE_X64="1")
     print("max relative acceleration error", result)
     assert result["limited"] > 100
@@ -54,8 +53,9 @@ def test_accelerations_match_mujoco_c_with_and_without_the_limit():
 
 def test_follows_the_mjx_reacher_in_float32(reacher):
     """Random-policy episodes from the same resets: the two backends agree as closely
-    as float32 lets two orders of arithmetic agree (the MJX one drifts by ~1e-4 from
-    Gymnasium too), and give the same sparse rewards."""
+    as float32 lets two orders of arithmetic agree (measured: 5.5e-5, the fingertip
+    6.3e-7; each leaves Gymnasium's reference by up to ~2e-4 in float32), and give the
+    same sparse rewards."""
     analytic = make_env("reacher-analytic")
 
     def episodes(env, key):
@@ -72,9 +72,11 @@ def test_follows_the_mjx_reacher_in_float32(reacher):
     key = jax.random.PRNGKey(7)
     obs_mjx, reward_mjx = jax.jit(lambda k: episodes(reacher, k))(key)
     obs_ours, reward_ours = jax.jit(lambda k: episodes(analytic, k))(key)
-    np.testing.assert_allclose(obs_ours, obs_mjx, atol=2e-3)
+    gap = np.abs(np.asarray(obs_ours) - np.asarray(obs_mjx))
+    print(f"max gap: observations {gap.max():.1e}, fingertip part {gap[..., 8:].max():.1e}")
+    np.testing.assert_allclose(obs_ours, obs_mjx, atol=5e-4)
     # the fingertip part (what the sparse reward reads) is far closer than velocities
-    np.testing.assert_allclose(obs_ours[..., 8:], obs_mjx[..., 8:], atol=1e-4)
+    np.testing.assert_allclose(obs_ours[..., 8:], obs_mjx[..., 8:], atol=2e-5)
     assert float(jnp.mean(reward_ours == reward_mjx)) > 0.999
 
 
@@ -83,7 +85,7 @@ def test_the_fingertip_is_read_at_rk4s_last_stage_as_mujoco_leaves_it():
     which holds RK4's last stage (q + h v_3); the fingertip at the new q misses the
     reference by millimetres where the arm moves fast."""
     env = make_env("reacher-analytic")
-    ref = np.load(ROOT / "tests" / "reference" / "reacher_v5_traj.npz")
+    ref = load_references()
 
     def episode(qpos, qvel, actions):
         def step(state, action):

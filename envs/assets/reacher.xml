@@ -10,16 +10,21 @@
   - contacts are disabled: no geom pair in Gymnasium's model can collide
     (every arm geom has contype 0), so MJX need not run collision detection.
   Joint1's limit (-3, 3) is kept: the reference trajectories drive into it.
-  Solver: one scalar limit constraint converges in 2 Newton iterations; MuJoCo
-  C 4.1's line search needs 3 steps for it (4.0's needed 1), and the tests check
-  both against the reference data. MuJoCo's defaults (100 and 50) only add loop
-  iterations, which on a GPU cost a host round trip each. The MJX env lowers the
-  line search to the 1 step that MJX needs (envs/reacher.py).
+  Solver: warm starts off, 1 Newton iteration, no line-search steps. With one
+  scalar constraint (joint1's limit) the active set at the unconstrained
+  acceleration is the solution's, so one Newton step from there is exact. A
+  warm start (the previous step's acceleration) often has the wrong active set:
+  its first step only reaches the line's minimum, and in float32 MJX rejects the
+  second one, whose cost decrease is below the cost's rounding (the shoulder's
+  acceleration is then off by up to 1e-3). MuJoCo's defaults (100 iterations,
+  50 line-search steps, warm starts) reach the same solution in float64 and
+  only add loops, each a host round trip on a GPU; with these settings MJX's
+  step has no loop. docs/REACHER.md has the measurements.
 -->
 <mujoco model="mjxher_reacher">
   <compiler angle="radian" inertiafromgeom="true"/>
-  <option gravity="0 0 -9.81" integrator="RK4" timestep="0.01" iterations="2" ls_iterations="3">
-    <flag contact="disable"/>
+  <option gravity="0 0 -9.81" integrator="RK4" timestep="0.01" iterations="1" ls_iterations="0">
+    <flag contact="disable" warmstart="disable"/>
   </option>
   <default>
     <joint armature="1" damping="1" limited="true"/>
