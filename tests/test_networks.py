@@ -55,7 +55,8 @@ def test_a_bfloat16_run_trains_through_the_whole_trainer(tmp_path):
         hidden_sizes=(32, 32), checkpoint=False, out_dir=tmp_path, run_name="bf16",
     )  # fmt: skip
     summary = train(config, print_fn=lambda *_: None, tensorboard=False)
-    metrics = [json.loads(line) for line in (tmp_path / "bf16" / "metrics.jsonl").open()]
+    lines = (tmp_path / "bf16" / "metrics.jsonl").read_text().splitlines()
+    metrics = [json.loads(line) for line in lines]
     assert len(metrics) == 1 and summary["status"] == "finished"
     for name in ("critic_loss", "actor_loss", "q_mean", "entropy"):
         assert np.isfinite(metrics[0][name]), name
