@@ -11,15 +11,16 @@
     (every arm geom has contype 0), so MJX need not run collision detection.
   Joint1's limit (-3, 3) is kept: the reference trajectories drive into it.
   Solver: warm starts off, 1 Newton iteration, no line-search steps. With one
-  scalar constraint (joint1's limit) the active set at the unconstrained
-  acceleration is the solution's, so one Newton step from there is exact. A
-  warm start (the previous step's acceleration) often has the wrong active set:
-  its first step only reaches the line's minimum, and in float32 MJX rejects the
-  second one, whose cost decrease is below the cost's rounding (the shoulder's
-  acceleration is then off by up to 1e-3). MuJoCo's defaults (100 iterations,
-  50 line-search steps, warm starts) reach the same solution in float64 and
-  only add loops, each a host round trip on a GPU; with these settings MJX's
-  step has no loop. docs/REACHER.md has the measurements.
+  scalar constraint (joint1's limit), the limit is active at the unconstrained
+  acceleration exactly where it is active at the solution, so one Newton step
+  from there is exact. A warm start (the previous step's acceleration) often
+  has the wrong active set: its first step only reaches the minimum along a
+  line, and in float32 MJX rejects the second step, whose cost decrease is below
+  the cost's rounding (the shoulder's acceleration was off by up to 0.7 rad/s^2).
+  MuJoCo's defaults (100 iterations, 50 line-search steps, warm starts) stop
+  within their tolerance of the same solution in float64 and only add loops,
+  each a host round trip on a GPU; with these settings MJX's step has no loop.
+  docs/REACHER.md has the measurements.
 -->
 <mujoco model="mjxher_reacher">
   <compiler angle="radian" inertiafromgeom="true"/>
