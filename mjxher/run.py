@@ -66,7 +66,7 @@ PROGRAMS_KEPT = 4
 
 def _program_key(config: TrainConfig) -> str:
     settings = config_to_json(config)
-    for name in MAY_CHANGE_ON_RESUME:
+    for name in (*MAY_CHANGE_ON_RESUME, "seed"):  # the seed enters as the key, an argument
         settings.pop(name, None)
     return json.dumps(settings, sort_keys=True)
 

@@ -189,6 +189,12 @@ class SweepRecord:
     rows: list[dict] = dataclasses.field(default_factory=list)
     timings: list[dict] = dataclasses.field(default_factory=list)
     diverged: set[int] = dataclasses.field(default_factory=set)  # runs, by index
+    started: set[int] = dataclasses.field(default_factory=set)  # runs whose program started
+
+    def all_rows(self) -> list[dict]:
+        """The rows so far, and the earlier rows of programs not started yet (kept as
+        they were until their program restores its checkpoint)."""
+        return self.rows + [row for row in self.previous if row["run"] not in self.started]
 
 
 def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> str:
@@ -202,6 +208,7 @@ def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> 
     settings = [run_settings(run) for run in program.runs]  # once, not every epoch
     own = set(indices)
     previous = [row for row in record.previous if row["run"] in own]
+    record.started.update(own)
     with stop.mode(NOW):
         state = program.init()
     done = 0
@@ -266,7 +273,7 @@ def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> 
         def commit():
             record.rows.extend(rows)
             if jax.process_index() == 0:
-                write_csv(record.out / "results.csv", record.rows)
+                write_csv(record.out / "results.csv", record.all_rows())
             print_fn(line)
 
         return Epoch(commit)
@@ -372,12 +379,13 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
     except KeyboardInterrupt:  # stopped while compiling or setting up a program
         status = stop.status
     finally:
-        summary = summarize_setups(record.rows)
+        summary = summarize_setups(record.all_rows())
         if is_main:
             write_csv(out / "summary.csv", summary)
             write_json(out / "timings.json", record.timings)
     if status != "finished":
         how = "terminated (SIGTERM)" if status == "terminated" else "interrupted"
         print_fn(f"{how}: the finished epochs are saved in {out}")
-    return {"dir": str(out), "rows": record.rows, "summary": summary, "timings": record.timings,
-            "status": status, "diverged": sorted(record.diverged)}  # fmt: skip
+    return {"dir": str(out), "rows": record.all_rows(), "summary": summary,
+            "timings": record.timings, "status": status,
+            "diverged": sorted(record.diverged)}  # fmt: skip
