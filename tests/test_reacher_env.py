@@ -57,7 +57,7 @@ def test_observations_match_gymnasium_reacher_v5(env_name):
 def test_observations_float32_stay_close(env_name):
     """Training runs in float32: over the 576 episodes the velocities (up to 43 rad/s)
     drift most, by ~2e-4, the fingertip by ~5e-6 m. With MuJoCo's warm-started solver
-    MJX left the reference at joint1's limit by 2.6e-3 and 2.0e-4 m."""
+    MJX left the reference at joint1's limit by 2.8e-3 and 2.0e-4 m."""
     errors = parity_errors(env_name, x64=False)
     print("float32 max errors", errors)
     assert errors["obs"] < 5e-4 and errors["fingertip"] < 2e-5
