@@ -113,9 +113,9 @@ def start(*args, cache: str):
     return process, lines
 
 
-def signal_on(process, lines, prefix: str, signum: int, timeout: float = 300) -> list[str]:
-    """Send `signum` when a stdout line starts with `prefix`; every stdout line and the
-    exit code once the process ends."""
+def signal_on(process, lines, prefix: str, signum: int, timeout: float = 300):
+    """Send `signum` when a stdout line starts with `prefix`; every stdout line and stderr
+    once the process ends."""
     seen = []
     while (line := lines.get(timeout=timeout)) is not None:
         seen.append(line.rstrip("\n"))
@@ -125,7 +125,10 @@ def signal_on(process, lines, prefix: str, signum: int, timeout: float = 300) ->
     while (line := lines.get(timeout=timeout)) is not None:
         seen.append(line.rstrip("\n"))
     process.wait(timeout=timeout)
-    return seen
+    stderr = process.stderr.read()
+    process.stdout.close()
+    process.stderr.close()
+    return seen, stderr
 
 
 @pytest.fixture(scope="module")
@@ -136,8 +139,7 @@ def cache_dir(finished):  # the fixture compiled the program into the session's 
 def test_ctrl_c_while_compiling_stops_cleanly_and_says_how_to_resume(cache_dir, tmp_path):
     process, lines = start("quick", *TINY_FLAGS, "--epochs", 2, "--out-dir", tmp_path,
                            cache=cache_dir)  # fmt: skip
-    stdout = signal_on(process, lines, "compiling", signal.SIGINT)
-    stderr = process.stderr.read()
+    stdout, stderr = signal_on(process, lines, "compiling", signal.SIGINT)
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr and not any(line.startswith("epoch") for line in stdout)
     (run_dir,) = tmp_path.iterdir()  # the default name, with its timestamp
@@ -153,8 +155,7 @@ def test_sigterm_finishes_the_epoch_in_flight_and_the_resume_is_exact(cache_dir,
     the printed command resumes it, to the same numbers as 4 epochs straight."""
     process, lines = start("quick", *TINY_FLAGS, "--epochs", 4, "--out-dir", tmp_path,
                            cache=cache_dir)  # fmt: skip
-    stdout = signal_on(process, lines, "epoch   1/4", signal.SIGTERM)
-    stderr = process.stderr.read()
+    stdout, stderr = signal_on(process, lines, "epoch   1/4", signal.SIGTERM)
     assert process.returncode == 143, stderr
     assert "Traceback" not in stderr
     (run_dir,) = tmp_path.iterdir()
@@ -326,6 +327,7 @@ def test_a_second_process_is_refused_until_the_first_ends_even_by_kill_9(finishe
     finally:
         holder.kill()  # SIGKILL: no chance to clean up
         holder.wait()
+        holder.stdout.close()
     assert train(config, print_fn=quiet, tensorboard=False)["status"] == "finished"
 
 
