@@ -1,0 +1,149 @@
+"""PandaPush in MJX: panda-gym 3's PandaPush-v3 task on our Panda MJCF, with contacts.
+
+The arm and its control are PandaReach's (envs/panda.py): the same ee actions, IK and
+PyBullet-like joint motors. What is new is the cube on the table and MuJoCo's contact
+physics (envs/assets/panda_push.xml says what that changes against PyBullet).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax.envs.base import State
+from mujoco import mjx
+
+from envs.panda import PandaReach
+
+MODEL_PATH = Path(__file__).parent / "assets" / "panda_push.xml"
+N_ARM = 7  # the arm's joints come first in qpos and qvel; the cube's free joint follows
+
+
+def euler_from_quaternion(quat: jax.Array) -> jax.Array:
+    """PyBullet's getEulerFromQuaternion (roll, pitch, yaw; R = Rz Ry Rx) of MuJoCo's
+    (w, x, y, z) quaternions `[..., 4]`, its gimbal-lock branches included."""
+    w, x, y, z = (quat[..., i] for i in range(4))
+    sarg = -2.0 * (x * z - w * y)
+    roll = jnp.arctan2(2.0 * (y * z + w * x), w * w - x * x - y * y + z * z)
+    yaw = jnp.arctan2(2.0 * (x * y + w * z), w * w + x * x - y * y - z * z)
+    down, up = sarg <= -0.99999, sarg >= 0.99999
+    pitch = jnp.where(down, -0.5 * jnp.pi, jnp.where(up, 0.5 * jnp.pi, jnp.arcsin(sarg)))
+    roll = jnp.where(down | up, 0.0, roll)
+    yaw = jnp.where(down, 2.0 * jnp.arctan2(x, -y), yaw)
+    yaw = jnp.where(up, 2.0 * jnp.arctan2(-x, y), yaw)
+    return jnp.stack([roll, pitch, yaw], axis=-1)
+
+
+def _rotate(quat: jax.Array, vec: jax.Array) -> jax.Array:
+    """`vec` (body frame) in world axes, for a unit (w, x, y, z) quaternion."""
+    w, axis = quat[..., :1], quat[..., 1:]
+    t = 2.0 * jnp.cross(axis, vec)
+    return vec + w * t + jnp.cross(axis, t)
+
+
+class PandaPush(PandaReach):
+    """The Panda, gripper blocked closed, must push a 4 cm cube to a goal on the table.
+
+    panda-gym 3.0.7 (envs/tasks/push.py, envs/panda_tasks.py PandaPushEnv): the cube
+    (1 kg) starts at rest, upright, at (0, 0, 0.02) + U([-0.15, 0.15]^2 x {0}); the
+    goal at (0, 0, 0.02) + U([-0.15, 0.15]^2 x {0}); the arm at its neutral pose.
+    Observation (21): ee position, ee velocity, object position, object orientation
+    (PyBullet's euler angles), object linear velocity, object angular velocity (world
+    axes), desired goal. Achieved goal = object position; success and reward at 0.05 m
+    (GoalEnv's). Control "ee" (or "joints") as PandaReach's: 3-D action x 0.05 m.
+    Episodes are 50 steps (panda-gym's TimeLimit) and never end early.
+    """
+
+    obj_low = (-0.15, -0.15)
+    obj_high = (0.15, 0.15)
+    goal_low = (-0.15, -0.15, 0.02)
+    goal_high = (0.15, 0.15, 0.02)
+    object_size = 0.04
+
+    def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
+        # PandaReach builds the arm's model, limits and motor dynamics from panda.xml
+        # (its ArmDynamics needs a contact-free chain); the push model's arm is the same
+        # (tests check it), so the controller drives it unchanged.
+        super().__init__(reward_type, threshold, control)
+        self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+        self.model = mjx.put_model(self.mj_model)
+        self._chain = self._read_chain(self.mj_model, self.mj_model.site("grasp").id)
+        self._object_qpos = self.mj_model.jnt_qposadr[self.mj_model.joint("object").id]
+
+    @property
+    def observation_size(self) -> int:
+        return 21
+
+    def reset(self, rng: jax.Array) -> State:
+        # panda-gym draws the goal first, then the object.
+        goal_key, object_key = jax.random.split(rng)
+        low, high = jnp.asarray(self.goal_low), jnp.asarray(self.goal_high)
+        goal = jax.random.uniform(goal_key, (3,), minval=low, maxval=high)
+        xy = jax.random.uniform(
+            object_key, (2,), minval=jnp.asarray(self.obj_low), maxval=jnp.asarray(self.obj_high)
+        )
+        return self.reset_to(self._neutral, goal, jnp.append(xy, self.object_size / 2))
+
+    def reset_to(self, qpos: jax.Array, goal: jax.Array, object_pos: jax.Array = None) -> State:
+        """The state at rest with the arm at joint angles `qpos` (7), the cube upright at
+        `object_pos` (default: the table's centre) and this goal."""
+        if object_pos is None:
+            object_pos = jnp.array([0.0, 0.0, self.object_size / 2])
+        upright = jnp.array([1.0, 0.0, 0.0, 0.0])
+        full = jnp.concatenate([qpos, object_pos, upright]).astype(qpos.dtype)
+        data = mjx.make_data(self.model)
+        data = data.replace(
+            qpos=full,
+            qvel=jnp.zeros(self.mj_model.nv, full.dtype),
+            ctrl=jnp.zeros(self.mj_model.nu, full.dtype),
+            mocap_pos=goal[None].astype(full.dtype),
+        )
+        data = mjx.forward(self.model, data)
+        obs = self._observation(data)
+        zero = jnp.zeros((), jnp.float32)
+        return State(data, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        data = state.pipeline_state
+        target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action)
+
+        def substep(_, d):
+            # The motors see the arm alone (its mass matrix and bias forces); the
+            # cube's push on the fingers acts through the contact solver.
+            ctrl = self._motor_torques(d.qpos[:N_ARM], d.qvel[:N_ARM], target)
+            return mjx.step(self.model, d.replace(ctrl=ctrl))
+
+        data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
+        obs = self._observation(data)
+        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        return state.replace(pipeline_state=data, obs=obs, reward=reward)
+
+    def _observation(self, data: mjx.Data) -> jax.Array:
+        return self._observation_of(data.qpos, data.qvel, data.mocap_pos[0])
+
+    def _observation_of(self, qpos: jax.Array, qvel: jax.Array, goal: jax.Array) -> jax.Array:
+        """The 21 observation entries from a state's qpos (14), qvel (13) and goal."""
+        arm = super()._observation_of(qpos[:N_ARM], qvel[:N_ARM], goal)[:6]
+        start = self._object_qpos
+        pos, quat = qpos[start : start + 3], qpos[start + 3 : start + 7]
+        # MuJoCo's free joint: linear velocity in world axes, angular in the body's.
+        vel, spin = qvel[N_ARM : N_ARM + 3], qvel[N_ARM + 3 : N_ARM + 6]
+        rotation = euler_from_quaternion(quat)
+        return jnp.concatenate([arm, pos, rotation, vel, _rotate(quat, spin), goal])
+
+    def ee_position(self, state: State) -> jax.Array:
+        return self.forward_kinematics(state.pipeline_state.qpos[..., :N_ARM])
+
+    def object_position(self, obs: jax.Array) -> jax.Array:
+        return obs[..., 6:9]
+
+    def achieved_goal(self, obs: jax.Array) -> jax.Array:
+        return obs[..., 6:9]
+
+    def desired_goal(self, obs: jax.Array) -> jax.Array:
+        return obs[..., 18:21]
+
+    def replace_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
+        return jnp.concatenate([obs[..., :18], goal], axis=-1)

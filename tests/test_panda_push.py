@@ -1,0 +1,190 @@
+"""PandaPush: panda-gym's Push task in MJX: resets, observation, solvability, C vs MJX.
+
+One MJX program per module is compiled (a 64-episode scripted rollout), plus the reset;
+the float64 comparison compiles its own in a fresh process (x64 is process-wide).
+"""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pybullet
+import pytest
+from fresh_process import run_script
+from panda_push_reference import c_episode, jit, scripted_action
+
+from envs.panda import MODEL_PATH as REACH_MODEL_PATH
+from envs.panda import NEUTRAL
+from envs.panda_push import N_ARM, PandaPush, euler_from_quaternion
+
+EPISODES = 64
+HALF_RANGE = 0.15  # push.py: obj_xy_range = goal_xy_range = 0.3, centred on (0, 0)
+# Observation slices (panda-gym's order): ee, ee velocity, object, euler, v, omega, goal.
+EE, OBJECT = slice(0, 3), slice(6, 9)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return PandaPush()
+
+
+def rollout(env, keys):
+    """The scripted pusher over a batch of episodes: reset observations, the
+    observations after each step `[B, T, 21]`, the actions `[B, T, 3]`."""
+    state = jax.vmap(env.reset)(keys)
+
+    def body(state, _):
+        action = scripted_action(state.obs)
+        state = jax.vmap(env.step)(state, action)
+        return state, (state.obs, action)
+
+    _, (obs, actions) = jax.lax.scan(body, state, None, env.episode_length)
+    return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
+
+
+@pytest.fixture(scope="module")
+def scripted(env):
+    keys = jax.random.split(jax.random.PRNGKey(0), EPISODES)
+    return tuple(np.asarray(x) for x in jit(lambda k: rollout(env, k))(keys))
+
+
+@pytest.fixture(scope="module")
+def resets(env):
+    keys = jax.random.split(jax.random.PRNGKey(1), 4096)
+    return np.asarray(jit(jax.vmap(lambda k: env.reset(k).obs))(keys))
+
+
+def test_arm_is_panda_reach_arm(env):
+    """panda_push.xml's arm is panda.xml's: same bodies, joints and motors."""
+    reach = mujoco.MjModel.from_xml_path(str(REACH_MODEL_PATH))
+    push = env.mj_model
+    for name in ["link0", *(f"link{i}" for i in range(1, 8)), "hand"]:
+        a, b = reach.body(name), push.body(name)
+        for field in ("pos", "quat", "mass", "inertia", "ipos", "iquat"):
+            np.testing.assert_allclose(getattr(a, field), getattr(b, field), err_msg=name)
+    np.testing.assert_allclose(reach.jnt_range, push.jnt_range[:N_ARM])
+    for field in ("actuator_ctrlrange", "actuator_gainprm", "actuator_biasprm", "dof_armature"):
+        np.testing.assert_allclose(getattr(reach, field), getattr(push, field)[: reach.nu])
+    np.testing.assert_allclose(reach.site("grasp").pos, push.site("grasp").pos)
+    assert push.opt.timestep == reach.opt.timestep
+
+
+def test_euler_is_pybullets():
+    quat = np.random.default_rng(0).normal(size=(200, 4))
+    # and the gimbal-lock branches: pitch +-90 degrees
+    quat[:2] = [[np.cos(0.7), 0.1, np.sin(0.7), 0.0], [np.cos(0.7), 0.0, -np.sin(0.7), 0.1]]
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    quat[:2] = [[0.5, 0.5, 0.5, -0.5], [0.5, -0.5, -0.5, -0.5]]  # exactly +-90 degrees
+    ours = np.asarray(euler_from_quaternion(jnp.asarray(quat, jnp.float32)))
+    theirs = np.array([pybullet.getEulerFromQuaternion([x, y, z, w]) for w, x, y, z in quat])
+    np.testing.assert_allclose(ours, theirs, atol=2e-5)
+
+
+def test_reset_distribution_is_panda_gyms(resets):
+    """Object and goal: (0, 0, 0.02) + U([-0.15, 0.15]^2 x {0}), both filling the square;
+    the cube at rest and upright, the ee at the neutral pose's (TASKS.md)."""
+    for part in (OBJECT, slice(18, 21)):
+        xy, z = resets[:, part][:, :2], resets[:, part][:, 2]
+        print(f"xy min {xy.min(0)}, max {xy.max(0)}, mean {xy.mean(0)}")
+        assert np.all(np.abs(xy) <= HALF_RANGE) and np.allclose(z, 0.02)
+        # 4096 uniform draws: the extremes lie within ~7e-5 of the edges, the mean's
+        # standard error is 1.4e-3
+        np.testing.assert_allclose(xy.min(0), -HALF_RANGE, atol=2e-3)
+        np.testing.assert_allclose(xy.max(0), HALF_RANGE, atol=2e-3)
+        np.testing.assert_allclose(xy.mean(0), 0.0, atol=6e-3)
+    # goal and object drawn independently
+    assert abs(np.corrcoef(resets[:, 6], resets[:, 18])[0, 1]) < 0.06
+    np.testing.assert_allclose(resets[:, 9:18], 0.0, atol=1e-6)  # euler, velocities
+    np.testing.assert_allclose(resets[:, EE], [[0.0384, 0.0, 0.1974]] * len(resets), atol=1e-4)
+    np.testing.assert_allclose(resets[:, 3:6], 0.0, atol=1e-6)
+
+
+def test_goal_interface(env, resets):
+    obs = jnp.asarray(resets[:8])
+    goal = jnp.asarray(resets[8:16, 18:21])
+    relabelled = env.replace_goal(obs, goal)
+    np.testing.assert_array_equal(env.desired_goal(relabelled), goal)
+    np.testing.assert_array_equal(env.achieved_goal(relabelled), obs[:, OBJECT])
+    np.testing.assert_array_equal(relabelled[:, :18], obs[:, :18])
+    at_goal = env.replace_goal(obs, obs[:, OBJECT] + 0.04 * jnp.array([1.0, 0.0, 0.0]))
+    reward = env.reward(env.achieved_goal(at_goal), env.desired_goal(at_goal))
+    np.testing.assert_array_equal(reward, 0.0)  # 0.04 < 0.05
+    far = env.replace_goal(obs, obs[:, OBJECT] + 0.06)
+    np.testing.assert_array_equal(env.reward(far[:, OBJECT], far[:, 18:21]), -1.0)
+    dense = env.reward(far[:, OBJECT], far[:, 18:21], dense=True)
+    np.testing.assert_allclose(dense, -0.06 * np.sqrt(3), rtol=1e-5)
+
+
+def test_scripted_pusher_solves_the_task(scripted):
+    """Behind the cube, down, push: the task as defined is solvable in our physics."""
+    obs0, obs, _ = scripted
+    final = np.linalg.norm(obs[:, -1, OBJECT] - obs[:, -1, 18:21], axis=-1)
+    start = np.linalg.norm(obs0[:, OBJECT] - obs0[:, 18:21], axis=-1)
+    success = np.mean(final < 0.05)
+    print(f"scripted: {success:.1%} of {EPISODES} (at reset {np.mean(start < 0.05):.1%})")
+    assert success >= 0.9
+    assert np.all(obs[:, :, 8] > 0.0)  # the cube stayed on the table
+    assert np.all(obs[:, :, 2] > -0.005)  # the fingers stayed above the table's top
+
+
+def pushing_episodes(scripted, n):
+    """Indices of `n` scripted episodes whose cube travels the farthest."""
+    obs0, obs, _ = scripted
+    travel = np.linalg.norm(obs[:, -1, OBJECT] - obs0[:, OBJECT], axis=-1)
+    return np.argsort(travel)[-n:]
+
+
+def test_c_mujoco_matches_mjx_float32(env, scripted):
+    """The same actions stepped by C MuJoCo (float64) and by MJX (float32)."""
+    obs0, obs, actions = scripted
+    for i in pushing_episodes(scripted, 2):
+        qpos = np.concatenate([NEUTRAL, obs0[i, OBJECT], [1.0, 0, 0, 0]])
+        c = c_episode(env, qpos, obs0[i, 18:21], actions[i])[1:]
+        ee = np.abs(c[:, EE] - obs[i, :, EE]).max()
+        cube = np.abs(c[:, OBJECT] - obs[i, :, OBJECT]).max()
+        print(f"episode {i}: max |C - MJX| ee {ee:.2e} m, cube {cube:.2e} m")
+        assert ee < 5e-3 and cube < 5e-3
+
+
+F64_SCRIPT = """
+import json, sys
+import jax, jax.numpy as jnp, numpy as np
+sys.path.insert(0, "tests")
+from panda_push_reference import c_episode, jit
+from envs.panda import NEUTRAL
+from envs.panda_push import PandaPush
+env = PandaPush()
+cases = json.loads(sys.argv[1])
+
+def episode(qpos, goal, actions):
+    state = env.reset_to(qpos[:7], goal, qpos[7:10])
+    def body(state, action):
+        state = env.step(state, action)
+        return state, state.obs
+    return jax.lax.scan(body, state, actions)[1]
+
+run = jit(episode)
+out = []
+for obj, goal, actions in cases:
+    qpos = np.concatenate([NEUTRAL, obj, [1.0, 0, 0, 0]])
+    mjx_obs = np.asarray(run(jnp.asarray(qpos), jnp.asarray(goal), jnp.asarray(actions)))
+    assert mjx_obs.dtype == np.float64
+    c = c_episode(env, qpos, np.asarray(goal), np.asarray(actions))[1:]
+    out.append([float(np.abs(c[:, s] - mjx_obs[:, s]).max()) for s in (slice(0, 3), slice(6, 9))])
+print(json.dumps(out))
+"""
+
+
+def test_c_mujoco_matches_mjx_float64(scripted):
+    """With x64 on, MJX and C MuJoCo agree on the same pushing episodes to rounding."""
+    obs0, _, actions = scripted
+    cases = [
+        [obs0[i, OBJECT].tolist(), obs0[i, 18:21].tolist(), actions[i].tolist()]
+        for i in pushing_episodes(scripted, 2)
+    ]
+    errors = run_script(F64_SCRIPT, json.dumps(cases), JAX_ENABLE_X64="1")
+    for ee, cube in errors:
+        print(f"float64: max |C - MJX| ee {ee:.2e} m, cube {cube:.2e} m")
+        assert ee < 1e-6 and cube < 1e-6
