@@ -1,0 +1,445 @@
+"""An exported Panda policy in panda-gym's PandaReach-v3 (PyBullet) beside our Panda env.
+
+    python benchmarks/panda_gym_transfer.py weak.npz strong.npz --episodes 500
+
+Each policy (`train.py export`, ee control) acts through the NumPy forward pass of
+`mjxher.policy` in both simulators, every episode for all its 50 steps (PandaReach-v3
+would end at the first success; success here is the task's: the ee within the
+threshold of the goal after the last step, and "any step" is v3's own):
+
+- ours: our env (`--ours-env`, default the MJX `panda-reach`) from N goals drawn with
+  `--seed`, the arm at the neutral pose;
+- same goals: panda-gym reset (neutral pose), then its goal set to ours (the task's
+  `goal` and the target body), so that both start from the same state;
+- own resets: panda-gym's own resets, seeded `--seed + episode` (v3 reseeds from the
+  OS on every reset that gets no seed, so a single seed would not repeat).
+
+It checks the interface first (observation layout, action scale, substeps and their
+timestep, episode length, goal box, threshold, base position: read from panda-gym's
+objects, the action scale from the IK target of one step), then prints one row per
+policy: success in ours, from the same goals and from panda-gym's resets, and how the
+same-goal episodes agree (both succeed, both fail, only one). Everything, with the
+per-episode outcomes and provenance, goes to `--out-dir` (panda_gym_transfer.json
+and .md). panda-gym (3.0.7, with pybullet) is a tool of this script, not a
+dependency of the project: `pip install panda-gym==3.0.7`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib.metadata
+import importlib.util
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import tyro
+
+from mjxher.policy import NumpyPolicy  # first of mjxher: XLA's CPU flags before jax starts
+
+TABLE_CLEARANCE = 0.03  # m: below this panda-gym's fingers touch its table (ours has none)
+PANDA_ENVS = ("panda-reach", "panda-reach-analytic")
+# The files that make these figures: their hashes go into the results, so that a run
+# from a tree whose Panda differs from its commit's can still be traced.
+SOURCES = ("envs/panda.py", "envs/panda_analytic.py", "envs/arm.py", "envs/assets/panda.xml",
+           "mjxher/policy.py", "benchmarks/panda_gym_transfer.py")  # fmt: skip
+
+
+def missing_panda_gym() -> str | None:
+    """Why panda-gym cannot run here, or None."""
+    missing = [name for name in ("panda_gym", "pybullet") if importlib.util.find_spec(name) is None]
+    if missing:
+        return (f"{' and '.join(missing)} not installed: this benchmark needs panda-gym "
+                "(pip install panda-gym==3.0.7, which brings pybullet)")  # fmt: skip
+    return None
+
+
+def sources(root: Path) -> dict:
+    """sha256 (12 hex digits) of each of SOURCES, and whether each is HEAD's."""
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--", *SOURCES], cwd=root,
+                             capture_output=True, text=True, check=True).stdout  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        out = None
+    return {
+        name: {
+            "sha256": hashlib.sha256((root / name).read_bytes()).hexdigest()[:12],
+            "as_committed": None if out is None else name not in out,
+        }
+        for name in SOURCES
+    }
+
+
+def check_policy(policy: NumpyPolicy, path) -> None:
+    env, control = policy.layout["env"], policy.layout["action"].get("control")
+    if env not in PANDA_ENVS:
+        raise ValueError(f"{path}: a policy of {env!r}; PandaReach-v3 takes a Panda reach policy")
+    if control != "ee":
+        raise ValueError(f"{path}: a policy with {control!r} actions; this compares ee control")
+
+
+class PandaGym:
+    """panda-gym's PandaReach-v3 (ee control, sparse) with our observation vector: its
+    `observation` (ee position, ee velocity) followed by its `desired_goal`."""
+
+    def __init__(self, threshold: float):
+        import gymnasium
+        import panda_gym  # noqa: F401  (registers the envs)
+
+        self.env = gymnasium.make("PandaReach-v3", control_type="ee", reward_type="sparse")
+        self.max_episode_steps = self.env.spec.max_episode_steps
+        self.base = self.env.unwrapped
+        self.base.task.distance_threshold = threshold
+
+    @staticmethod
+    def vector(obs: dict) -> np.ndarray:
+        return np.concatenate([obs["observation"], obs["desired_goal"]])
+
+    def reset(self, seed: int) -> np.ndarray:
+        return self.vector(self.env.reset(seed=seed)[0])
+
+    def reset_to(self, goal: np.ndarray) -> np.ndarray:
+        """An episode at the neutral pose with this goal."""
+        self.env.reset(seed=0)  # the arm to the neutral pose; the goal drawn is replaced
+        goal = np.asarray(goal, np.float64)
+        self.base.task.goal = goal
+        self.base.sim.set_base_pose("target", goal, np.array([0.0, 0.0, 0.0, 1.0]))
+        return self.vector(self.base._get_obs())
+
+    def step(self, action: np.ndarray) -> np.ndarray:
+        # The unwrapped env: no TimeLimit, and no end at the first success.
+        return self.vector(self.base.step(np.asarray(action, np.float32))[0])
+
+    def action_scale(self, action: np.ndarray) -> np.ndarray:
+        """The IK target's offset from the ee position for `action`, from the neutral
+        pose: 0.05 m x action if the scale is 0.05 (the first step, no z clip)."""
+        self.reset_to(np.zeros(3))
+        robot, targets = self.base.robot, []
+        original = robot.inverse_kinematics
+
+        def recording(link, position, orientation):
+            targets.append(np.array(position))
+            return original(link=link, position=position, orientation=orientation)
+
+        robot.inverse_kinematics = recording
+        try:
+            start = robot.get_ee_position()
+            self.base.step(np.asarray(action, np.float32))
+        finally:
+            robot.inverse_kinematics = original
+        return targets[0] - start
+
+    def base_frame_position(self) -> list[float]:
+        """The arm's base link frame in the world (PyBullet reports its centre of mass)."""
+        client, body = self.base.sim.physics_client, self.base.sim._bodies_idx["panda"]
+        com_pos, com_rot = client.getBasePositionAndOrientation(body)
+        inertial_pos, inertial_rot = client.getDynamicsInfo(body, -1)[3:5]
+        frame = client.multiplyTransforms(
+            com_pos, com_rot, *client.invertTransform(inertial_pos, inertial_rot)
+        )
+        return [round(x, 12) for x in frame[0]]
+
+    def interface(self) -> dict:
+        """What panda-gym's objects say about the task's interface."""
+        sim, robot, task = self.base.sim, self.base.robot, self.base.task
+        obs = self.base._get_obs()
+        action = np.array([0.6, -0.4, 0.2])
+        return {
+            "observation": {key: list(value.shape) for key, value in obs.items()},
+            "achieved_goal_is_observation_0_3": bool(
+                np.array_equal(obs["achieved_goal"], obs["observation"][:3])
+            ),
+            "ee_link": int(robot.ee_link),
+            "action_space": [
+                list(robot.action_space.shape),
+                float(robot.action_space.low[0]),
+                float(robot.action_space.high[0]),
+            ],  # fmt: skip
+            "action_scale_m": (self.action_scale(action) / action).tolist(),
+            "timestep_s": float(sim.timestep),
+            "substeps": int(sim.n_substeps),
+            "episode_steps": int(self.max_episode_steps),
+            "goal_low": task.goal_range_low.tolist(),
+            "goal_high": task.goal_range_high.tolist(),
+            "threshold": float(task.distance_threshold),
+            "base_position": self.base_frame_position(),
+            "neutral_joints": robot.neutral_joint_values[:7].tolist(),
+        }
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def our_interface(env) -> dict:
+    from envs.panda import NEUTRAL
+
+    return {
+        "observation": {"observation": [6], "desired_goal": [3], "achieved_goal": [3]},
+        "achieved_goal_is_observation_0_3": True,
+        "action_space": [[env.action_size], -1.0, 1.0],
+        "action_scale_m": [env.ee_step] * 3,
+        "timestep_s": float(env.mj_model.opt.timestep),
+        "substeps": int(env.n_substeps),
+        "episode_steps": int(env.episode_length),
+        "goal_low": list(env.goal_low),
+        "goal_high": list(env.goal_high),
+        "threshold": float(env.threshold),
+        "base_position": env.mj_model.body("link0").pos.tolist(),
+        "neutral_joints": list(NEUTRAL),
+    }
+
+
+def interface_matches(ours: dict, theirs: dict) -> dict:
+    """Per entry that both have, whether they agree (numbers to 1e-6)."""
+    out = {}
+    for key in ours.keys() & theirs.keys():
+        a, b = ours[key], theirs[key]
+        if isinstance(a, dict):
+            out[key] = a == {k: b.get(k) for k in a}
+        elif key == "action_space":
+            out[key] = a == b
+        else:
+            out[key] = bool(np.allclose(np.asarray(a, float), np.asarray(b, float), atol=1e-6))
+    return dict(sorted(out.items()))
+
+
+def panda_gym_episodes(sim: PandaGym, policy: NumpyPolicy, goals=None, seeds=None) -> np.ndarray:
+    """Observations `[n, steps + 1, 9]` of the policy in panda-gym, from these goals at
+    the neutral pose or from its own resets with these seeds."""
+    steps = policy.layout["episode_steps"]
+    count = len(goals) if goals is not None else len(seeds)
+    out = np.zeros((count, steps + 1, policy.observation_size))
+    for episode in range(count):
+        obs = sim.reset_to(goals[episode]) if goals is not None else sim.reset(int(seeds[episode]))
+        out[episode, 0] = obs
+        for t in range(steps):
+            obs = sim.step(policy(obs))
+            out[episode, t + 1] = obs
+    return out
+
+
+def our_episodes(env, policy: NumpyPolicy, episodes: int, seed: int):
+    """Goals drawn by our env's reset and the policy's observations `[n, steps + 1, 9]`."""
+    import jax
+    import jax.numpy as jnp
+
+    reset, step = jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
+    state = reset(jax.random.split(jax.random.PRNGKey(seed), episodes))
+    obs = [np.asarray(state.obs)]
+    for _ in range(policy.layout["episode_steps"]):
+        state = step(state, jnp.asarray(policy(obs[-1])))
+        obs.append(np.asarray(state.obs))
+    obs = np.stack(obs, axis=1)
+    return obs[:, 0, 6:9].astype(np.float64), obs
+
+
+def distances(obs: np.ndarray) -> np.ndarray:
+    """Distance from the ee to the goal at every step, `[n, steps + 1]`."""
+    return np.linalg.norm(obs[..., 0:3] - obs[..., 6:9], axis=-1)
+
+
+def outcomes(obs: np.ndarray, threshold: float) -> dict:
+    d = distances(obs)
+    return {"final": d[:, -1] < threshold, "any_step": (d[:, 1:] < threshold).any(axis=1)}
+
+
+def compare(policy: NumpyPolicy, env, sim: PandaGym, episodes: int, seed: int,
+            own_resets: bool = True) -> dict:  # fmt: skip
+    """The policy in ours and in panda-gym from the same goals (and from its resets)."""
+    threshold = policy.layout["threshold"]
+    clock = time.perf_counter()
+    goals, ours = our_episodes(env, policy, episodes, seed)
+    ours_s = time.perf_counter() - clock
+    clock = time.perf_counter()
+    same = panda_gym_episodes(sim, policy, goals=goals)
+    same_s = time.perf_counter() - clock
+    ours_ok, same_ok = outcomes(ours, threshold), outcomes(same, threshold)
+    a, b = ours_ok["final"], same_ok["final"]
+    gap = np.linalg.norm(ours[..., 0:3] - same[..., 0:3], axis=-1)  # ee positions, [n, T+1]
+    # The first action is the same in both (the same reset observation): what it did.
+    moved_ours, moved_same = ours[:, 1, 0:3] - ours[:, 0, 0:3], same[:, 1, 0:3] - same[:, 0, 0:3]
+    low = same[:, 1:, 2].min(axis=1) < TABLE_CLEARANCE  # panda-gym's ee near its table
+    d_ours, d_same = distances(ours)[:, -1], distances(same)[:, -1]
+    differ = np.flatnonzero(a != b)
+    row = {
+        "policy_env": policy.layout["env"],
+        "epoch": policy.layout["provenance"].get("epoch"),
+        "episodes": episodes,
+        "ours_success": float(a.mean()),
+        "same_goals_success": float(b.mean()),
+        "ours_success_any_step": float(ours_ok["any_step"].mean()),
+        "same_goals_success_any_step": float(same_ok["any_step"].mean()),
+        "agreement": {
+            "both_succeed": int((a & b).sum()),
+            "both_fail": int((~a & ~b).sum()),
+            "only_ours": int((a & ~b).sum()),
+            "only_panda_gym": int((~a & b).sum()),
+        },
+        "episodes_agreeing": float((a == b).mean()),
+        "reset_obs_max_error": float(np.abs(ours[:, 0] - same[:, 0]).max()),
+        "first_step": {
+            "ee_position_max_error_m": float(np.abs(ours[:, 1, 0:3] - same[:, 1, 0:3]).max()),
+            "ee_velocity_max_error_m_s": float(np.abs(ours[:, 1, 3:6] - same[:, 1, 3:6]).max()),
+            "displacement_median_ratio": float(
+                np.median(np.linalg.norm(moved_ours, axis=-1) / np.linalg.norm(moved_same, axis=-1))
+            ),
+            "displacement_median_cosine": float(
+                np.median(
+                    np.sum(moved_ours * moved_same, -1)
+                    / (np.linalg.norm(moved_ours, axis=-1) * np.linalg.norm(moved_same, axis=-1))
+                )
+            ),  # fmt: skip
+            "displacement_median_gap_m": float(
+                np.median(np.linalg.norm(moved_ours - moved_same, axis=-1))
+            ),
+        },
+        "ee_gap_m": {
+            "median_final": float(np.median(gap[:, -1])),
+            "p90_final": float(np.quantile(gap[:, -1], 0.9)),
+            "max_any_step": float(gap.max()),
+        },
+        "final_distance_median_m": {
+            "ours": float(np.median(d_ours)),
+            "same_goals": float(np.median(d_same)),
+        },  # fmt: skip
+        "table": {
+            "episodes_below_clearance": int(low.sum()),
+            "agreeing_below_clearance": float((a == b)[low].mean()) if low.any() else None,
+            "agreeing_above_clearance": float((a == b)[~low].mean()) if (~low).any() else None,
+        },
+        "differing_episodes": [
+            {
+                "episode": int(i),
+                "goal": goals[i].round(4).tolist(),
+                "ours_final_distance": round(float(d_ours[i]), 5),
+                "panda_gym_final_distance": round(float(d_same[i]), 5),
+                "panda_gym_min_ee_z": round(float(same[i, 1:, 2].min()), 4),
+            }
+            for i in differ
+        ],  # fmt: skip
+        "ours_successes": "".join("1" if s else "0" for s in a),
+        "same_goals_successes": "".join("1" if s else "0" for s in b),
+        "seconds": {"ours": round(ours_s, 1), "same_goals": round(same_s, 1)},
+    }
+    if own_resets:
+        clock = time.perf_counter()
+        own = panda_gym_episodes(sim, policy, seeds=seed + np.arange(episodes))
+        own_ok = outcomes(own, threshold)
+        row["own_resets_success"] = float(own_ok["final"].mean())
+        row["own_resets_success_any_step"] = float(own_ok["any_step"].mean())
+        row["own_over_ours"] = float(own_ok["final"].mean() / max(a.mean(), 1e-12))
+        row["seconds"]["own_resets"] = round(time.perf_counter() - clock, 1)
+    return row
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    policies: tyro.conf.Positional[tuple[Path, ...]]
+    """Exported Panda policy files (`train.py export`, ee control)."""
+    episodes: int = 500
+    """Episodes per set (ours, same goals, own resets)."""
+    seed: int = 0
+    """Seed of our goals, and the first of panda-gym's reset seeds."""
+    ours_env: str = "panda-reach"
+    """Our env: panda-reach (MJX) or panda-reach-analytic (the same dynamics in closed form)."""
+    own_resets: bool = True
+    """Also run panda-gym from its own resets."""
+    out_dir: Path | None = None
+    """Where panda_gym_transfer.json and .md go (default
+    docs/results/<platform>-<commit>-panda-transfer)."""
+
+
+COLUMNS = (
+    "policy", "epoch", "ours_success", "same_goals_success", "agreement",
+    "own_resets_success", "ours_success_any_step", "same_goals_success_any_step",
+)  # fmt: skip
+
+
+def _cell(row: dict, column: str) -> str:
+    value = row.get(column)
+    if column == "agreement":
+        n = value
+        return (f"{n['both_succeed']} / {n['both_fail']} / {n['only_ours']} / "
+                f"{n['only_panda_gym']}")  # fmt: skip
+    if isinstance(value, float):
+        return f"{value:.1%}"
+    return "" if value is None else str(value)
+
+
+def table(rows: list[dict]) -> str:
+    header = [c if c != "agreement" else "both ok / both fail / only ours / only panda-gym"
+              for c in COLUMNS]  # fmt: skip
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(_cell(row, c) for c in COLUMNS) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def main(args: Args, print_fn=print) -> int:
+    why = missing_panda_gym()
+    if why is not None:
+        print(f"error: {why}", file=sys.stderr)
+        return 2
+    if args.ours_env not in PANDA_ENVS:
+        print(
+            f"error: --ours-env {args.ours_env!r}: one of {', '.join(PANDA_ENVS)}", file=sys.stderr
+        )
+        return 2
+    if not args.policies or args.episodes < 1:
+        print("error: give at least one policy file and --episodes >= 1", file=sys.stderr)
+        return 2
+    policies = []
+    for path in args.policies:
+        try:
+            policy = NumpyPolicy.load(path)
+            check_policy(policy, path)
+        except (OSError, ValueError, KeyError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        policies.append(policy)
+
+    from envs import make_env
+    from mjxher.provenance import provenance
+
+    env = make_env(args.ours_env, control="ee", threshold=policies[0].layout["threshold"])
+    sim = PandaGym(policies[0].layout["threshold"])
+    try:
+        theirs, ours = sim.interface(), our_interface(env)
+        rows = []
+        for path, policy in zip(args.policies, policies, strict=True):
+            row = compare(policy, env, sim, args.episodes, args.seed, args.own_resets)
+            rows.append({"policy": str(path), **row})
+            print_fn(table(rows[-1:]).splitlines()[-1])
+    finally:
+        sim.close()
+    versions = {name: importlib.metadata.version(name)
+                for name in ("jax", "mujoco", "gymnasium", "panda-gym", "pybullet")}  # fmt: skip
+    root = Path(__file__).resolve().parents[1]
+    meta = {**provenance(), "versions": versions, "sources": sources(root),
+            "settings": {**dataclasses.asdict(args), "policies": [str(p) for p in args.policies],
+                         "out_dir": None, "table_clearance_m": TABLE_CLEARANCE}}  # fmt: skip
+    matches = interface_matches(ours, theirs)
+    result = {"meta": meta, "interface": {"ours": ours, "panda_gym": theirs, "matches": matches},
+              "rows": rows}  # fmt: skip
+    print_fn(table(rows))
+    print_fn(
+        "interface: " + ", ".join(f"{k} {'same' if v else 'DIFFERS'}" for k, v in matches.items())
+    )
+    out_dir = args.out_dir or (
+        root / "docs" / "results" / f"{meta['platform']}-{meta['commit']}-panda-transfer"
+    )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "panda_gym_transfer.json").write_text(json.dumps(result, indent=1) + "\n")
+    caption = (f"{meta['device']} ({meta['platform']}), commit {meta['commit']}, ours "
+               f"{args.ours_env}, panda-gym {versions['panda-gym']}, pybullet "
+               f"{versions['pybullet']}, seed {args.seed}, {meta['date']}")  # fmt: skip
+    (out_dir / "panda_gym_transfer.md").write_text(caption + "\n\n" + table(rows) + "\n")
+    print_fn(f"wrote {out_dir / 'panda_gym_transfer.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(tyro.cli(Args)))
