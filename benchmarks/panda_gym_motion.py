@@ -40,6 +40,9 @@ SATURATED = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [
 TABLE_CLEARANCE = 0.03  # m: panda-gym's fingers touch its table when the ee is lower
 EE_STEP = 0.05  # m per unit action, in both tasks
 EPISODE_LENGTH = 50
+# What the replay (c) keeps of each panda-gym step: joint angles and speeds before it,
+# the action, the joint angles after it.
+RECORD = ("qpos", "qvel", "action", "qpos_next")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,26 +134,31 @@ def measure_ours(env, args: Args) -> dict:
 
 
 def replay(env, record: dict) -> dict:
-    """panda-gym's recorded states and actions, one step each through `env`."""
-    q, v, action = (jnp.asarray(record[k], jnp.float32) for k in ("qpos", "qvel", "action"))
+    """panda-gym's recorded states and actions, one step each through `env`.
+
+    Both envs' ee positions come from our forward kinematics of their joint angles
+    (equal to panda-gym's to 2.5e-7 m), not from panda-gym's reported ee position,
+    which PyBullet computed before its last 2 ms step (1-3 mm behind while moving).
+    """
+    q, v, action, q_next = (jnp.asarray(record[k], jnp.float32) for k in RECORD)
 
     @jax.jit
-    def one_step(q, v, action):
+    def one_step(q, v, action, q_next):
         goal = jnp.zeros((q.shape[0], 3))
         state = jax.vmap(env.reset_to)(q, goal)
         state = state.replace(pipeline_state=state.pipeline_state.replace(qvel=v))
-        return state.obs[:, :3], jax.vmap(env.step)(state, action).obs[:, :3]
+        ours = jax.vmap(env.step)(state, action).obs[:, :3]
+        return env.forward_kinematics(q), ours, env.forward_kinematics(q_next)
 
-    ee, ee_next = (np.asarray(x, np.float64) for x in one_step(q, v, action))
-    pg_ee, pg_next = record["ee"], record["ee_next"]
-    ours = np.linalg.norm(ee_next - ee, axis=-1) / commanded(ee, record["action"])
-    theirs = np.linalg.norm(pg_next - pg_ee, axis=-1) / commanded(pg_ee, record["action"])
-    difference = np.linalg.norm((ee_next - ee) - (pg_next - pg_ee), axis=-1)
-    away = np.minimum(pg_ee[:, 2], pg_next[:, 2]) >= TABLE_CLEARANCE
+    ee, ee_next, pg_next = (np.asarray(x, np.float64) for x in one_step(q, v, action, q_next))
+    asked = commanded(ee, record["action"])
+    ours = np.linalg.norm(ee_next - ee, axis=-1) / asked
+    theirs = np.linalg.norm(pg_next - ee, axis=-1) / asked
+    difference = np.linalg.norm(ee_next - pg_next, axis=-1)
+    away = np.minimum(ee[:, 2], pg_next[:, 2]) >= TABLE_CLEARANCE
     return {
         "states": int(len(q)),
         "any_nan": bool(not np.isfinite(ee_next).all()),
-        "ee_start_difference_max_m": float(np.abs(ee - pg_ee).max()),
         "ours_moved_over_commanded_mean": float(ours.mean()),
         "panda_gym_moved_over_commanded_mean": float(theirs.mean()),
         "ours_moved_over_commanded_mean_away_from_table": float(ours[away].mean()),
@@ -186,8 +194,7 @@ def measure_panda_gym(args: Args) -> tuple[dict, dict]:
             env.step(action)  # success ends nothing here: every episode has all its steps
             ee.append(robot.get_ee_position().copy())
             if record is not None:
-                for name, value in zip(("qpos", "qvel", "action", "ee", "ee_next"),
-                                       (q, v, action, ee[-2], ee[-1]), strict=True):  # fmt: skip
+                for name, value in zip(RECORD, (q, v, action, joints()[0]), strict=True):
                     record[name].append(value)
         return np.array(ee)
 
@@ -196,7 +203,7 @@ def measure_panda_gym(args: Args) -> tuple[dict, dict]:
     )
     rng = np.random.default_rng(args.seed)
     actions = rng.uniform(-1.0, 1.0, (args.panda_gym_episodes, EPISODE_LENGTH, 3))
-    record = {name: [] for name in ("qpos", "qvel", "action", "ee", "ee_next")}
+    record = {name: [] for name in RECORD}
     ee = np.stack(
         [episode(i, a, record if i < args.replay_episodes else None) for i, a in enumerate(actions)]
     )

@@ -19,6 +19,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
+from envs.arm import ArmDynamics, ldl, ldl_solve
 from envs.base import GoalEnv
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda.xml"
@@ -45,11 +46,16 @@ class PandaReach(GoalEnv):
     """Franka Panda whose grasp target must reach a goal in a 0.3 m box above the table.
 
     Observation (9): ee position, ee linear velocity, desired goal; achieved goal =
-    ee position. One env step = 20 MuJoCo steps of 2 ms under position servos.
-    control "ee": action (3) x 0.05 m moves the ee target from the current ee
-    position; damped least-squares IK (hand pointing down) gives the joint targets.
-    control "joints": action (7) x 0.05 rad moves the joint targets from the current
-    angles. Episodes are 50 steps and never end early.
+    ee position. One env step = 20 MuJoCo steps of 2 ms. Control as panda-gym's: an
+    action sets joint targets once per env step, and in each 2 ms step torque motors
+    (panda-gym's force limits) drive the joints toward them as PyBullet's
+    position-control motors do (`ArmDynamics.motor_torques`).
+    control "ee": the target is the ee position + 0.05 m x action (z >= 0), the
+    position as PyBullet last computed it, 2 ms behind the joints (panda-gym's);
+    the joint targets are PyBullet's inverse kinematics for it (hand pointing down,
+    `_inverse_kinematics`), from the current angles, clipped to the joint ranges.
+    control "joints": joint targets = current angles + 0.05 rad x action.
+    Episodes are 50 steps and never end early.
     """
 
     goal_size = 3
@@ -60,11 +66,17 @@ class PandaReach(GoalEnv):
     joint_step = 0.05  # rad per unit action
     goal_low = (-0.15, -0.15, 0.0)
     goal_high = (0.15, 0.15, 0.3)
-    # 3: over random 0.05 m moves from poses in the goal box, the IK's position error is
-    # 1e-7 m median, 5e-5 m at the 99th percentile (mm only at the edge of reach).
-    ik_iterations = 3
-    ik_damping = 1e-2  # lambda of the damped least squares (residual units: m, rad)
-    ik_rot_weight = 0.5  # weight of the orientation residual (rad) against position (m)
+    # PyBullet's calculateInverseKinematics as panda-gym calls it: 20 damped
+    # least-squares iterations, J^T (J J^T + 0.5 I)^-1 on the residual (position, m;
+    # orientation, rad; equal weights). Over 200 of panda-gym's states, 20 such
+    # iterations from the same angles give its joint targets to 1.4e-7 rad.
+    ik_iterations = 20
+    ik_damping = 0.5  # lambda^2 of the damped least squares
+    ik_rot_weight = 1.0  # weight of the orientation residual (rad) against position (m)
+    # PyBullet's POSITION_CONTROL defaults (positionGain 0.1, velocityGain 1), and the
+    # projected Gauss-Seidel sweeps that give its motor torques (ArmDynamics.motor_torques).
+    position_gain = 0.1
+    motor_sweeps = 5
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         super().__init__(reward_type, threshold)
@@ -73,6 +85,7 @@ class PandaReach(GoalEnv):
         self.control = control
         self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
         self.model = mjx.put_model(self.mj_model)
+        self.arm = ArmDynamics.from_model(self.mj_model)
         self._low = jnp.asarray(self.mj_model.jnt_range[:, 0], jnp.float32)
         self._high = jnp.asarray(self.mj_model.jnt_range[:, 1], jnp.float32)
         self._neutral = jnp.asarray(NEUTRAL, jnp.float32)
@@ -122,11 +135,12 @@ class PandaReach(GoalEnv):
         return self.reset_to(self._neutral, goal)
 
     def reset_to(self, qpos: jax.Array, goal: jax.Array) -> State:
-        """The state at rest at joint angles `qpos`, servos holding them, with this goal."""
+        """The state at rest at joint angles `qpos`, with this goal (ctrl, the motors'
+        torques of the last 2 ms step, is zero: none has run yet)."""
         # The goal is the mocap target's position: it lives in the MJX state, as
         # Reacher's target does, and shows in renders.
         data = mjx.make_data(self.model).replace(
-            qpos=qpos, qvel=jnp.zeros_like(qpos), ctrl=qpos, mocap_pos=goal[None]
+            qpos=qpos, qvel=jnp.zeros_like(qpos), ctrl=jnp.zeros_like(qpos), mocap_pos=goal[None]
         )
         data = mjx.forward(self.model, data)
         obs = self._observation(data)
@@ -135,22 +149,36 @@ class PandaReach(GoalEnv):
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state
-        data = data.replace(ctrl=self._servo_targets(data.qpos, action))
+        target = self._joint_targets(data.qpos, data.qvel, action)
+
+        def substep(_, d):
+            return mjx.step(self.model, d.replace(ctrl=self._motor_torques(d.qpos, d.qvel, target)))
+
         # A loop, not 20 unrolled steps: same run time, far shorter compile on CPU.
-        data = jax.lax.fori_loop(0, self.n_substeps, lambda _, d: mjx.step(self.model, d), data)
+        data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
         obs = self._observation(data)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
-    def _servo_targets(self, qpos: jax.Array, action: jax.Array) -> jax.Array:
-        """The joint targets (ctrl) that `action` asks for from joint angles `qpos`."""
+    def _joint_targets(self, qpos: jax.Array, qvel: jax.Array, action: jax.Array) -> jax.Array:
+        """The joint targets that `action` asks for from joint angles `qpos`, speeds `qvel`."""
         action = jnp.clip(action, -1.0, 1.0)
         if self.control == "ee":
-            target = self._site_pose(qpos)[0] + self.ee_step * action
-            ctrl = self._inverse_kinematics(target.at[2].max(0.0), qpos)
+            # panda-gym adds the action to the ee position that PyBullet computed at the
+            # start of its last 2 ms step, before it moved the joints: there the joints
+            # were at qpos - h qvel (semi-implicit Euler's last position update).
+            start = self._site_pose(qpos - self.mj_model.opt.timestep * qvel)[0]
+            target = start + self.ee_step * action
+            joints = self._inverse_kinematics(target.at[2].max(0.0), qpos)
         else:
-            ctrl = qpos + self.joint_step * action
-        return jnp.clip(ctrl, self._low, self._high)
+            joints = qpos + self.joint_step * action
+        return jnp.clip(joints, self._low, self._high)
+
+    def _motor_torques(self, qpos, qvel, target, dynamics=None) -> jax.Array:
+        """The motors' torques (ctrl) for one 2 ms step toward the joint targets."""
+        return self.arm.motor_torques(
+            qpos, qvel, target, self.position_gain, self.motor_sweeps, dynamics
+        )
 
     def _site_pose(self, qpos: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Grasp-site world position (3) and rotation matrix (3, 3) at joint angles `qpos`."""
@@ -165,11 +193,16 @@ class PandaReach(GoalEnv):
         return pos + site, jnp.matmul(rot, site_rot, precision=HIGHEST)
 
     def _inverse_kinematics(self, target: jax.Array, qpos: jax.Array) -> jax.Array:
-        """Joint angles putting the grasp site at `target` with the hand pointing down.
+        """Joint angles toward the grasp site at `target` with the hand pointing down,
+        as PyBullet's damped least squares leaves them after `ik_iterations`.
 
-        Gauss-Newton with damped least squares from the current angles, a fixed number
-        of iterations (no while loop). Seven joints for six residuals: the minimum-norm
-        step keeps the redundant (elbow) motion small.
+        PyBullet re-linearises at every iteration; this linearises once, at `qpos`.
+        There iteration k leaves the residual (lambda^2 B)^k r, B = (J J^T + lambda^2
+        I)^-1, so the iterations add up to J^T sum_k lambda^2k B^(k+1) r: one Jacobian
+        and one factorisation, then a solve per iteration. Over panda-gym's states the
+        ee positions of the two agree to 0.5 mm (median; 2.2 mm at most). Near the edge
+        of reach the damping bounds the step (the joint change of the directions that
+        J barely moves vanishes with their singular value), so the arm slows there.
         """
 
         def residual(q):
@@ -180,13 +213,15 @@ class PandaReach(GoalEnv):
             r = jnp.concatenate([pos - target, self.ik_rot_weight * rot_err])
             return r, r
 
-        def update(_, q):
-            jac, r = jax.jacfwd(residual, has_aux=True)(q)  # (6, 7), (6,)
-            lhs = jnp.matmul(jac, jac.T, precision=HIGHEST) + self.ik_damping**2 * jnp.eye(6)
-            dq = jnp.matmul(jac.T, jnp.linalg.solve(lhs, r), precision=HIGHEST)
-            return jnp.clip(q - dq, self._low, self._high)
-
-        return jax.lax.fori_loop(0, self.ik_iterations, update, qpos)
+        jac, r = jax.jacfwd(residual, has_aux=True)(qpos)  # (6, 7), (6,)
+        lhs = jnp.matmul(jac, jac.T, precision=HIGHEST) + self.ik_damping * jnp.eye(6)
+        factors = ldl([[lhs[i, j] for j in range(6)] for i in range(6)])
+        step = ldl_solve(*factors, [r[i] for i in range(6)])
+        total = step
+        for _ in range(self.ik_iterations - 1):
+            step = ldl_solve(*factors, [self.ik_damping * x for x in step])
+            total = [a + b for a, b in zip(total, step, strict=True)]
+        return qpos - jnp.matmul(jac.T, jnp.stack(total), precision=HIGHEST)
 
     def _observation(self, data: mjx.Data) -> jax.Array:
         # From the new qpos: after mjx.step, data.site_xpos is one substep old.

@@ -26,26 +26,28 @@ from envs.panda_analytic import ArmDynamics
 def errors(model, states):
     arm, data = ArmDynamics.from_model(model), mujoco.MjData(model)
     q, v, ctrl = (jnp.asarray(x) for x in states)
-    matrix = jax.jit(jax.vmap(lambda q: jnp.stack([jnp.stack(row) for row in arm.mass_matrix(q)])))
-    ours = dict(
-        M=matrix(q), c=jax.jit(jax.vmap(arm.coriolis))(q, v),
-        qacc=jax.jit(jax.vmap(arm.acceleration))(q, v, ctrl),
-    )
-    ours["qpos"], ours["qvel"] = jax.jit(jax.vmap(arm.step))(q, v, ctrl)
-    worst = dict.fromkeys(["gravity", *ours], 0.0)
+
+    def one(q, v, ctrl):  # one program for all of them: a compile costs more than a run
+        qpos, qvel = arm.step(q, v, ctrl)
+        return dict(
+            M=jnp.stack([jnp.stack(row) for row in arm.mass_matrix(q)]),
+            gravity=arm.gravity_force(q), bias=arm.coriolis(q, v) + arm.gravity_force(q),
+            qacc=arm.acceleration(q, v, ctrl), qpos=qpos, qvel=qvel,
+        )
+
+    ours = jax.jit(jax.vmap(one))(q, v, ctrl)
+    worst = dict.fromkeys(ours, 0.0)
     rel = lambda a, b: float(np.abs(np.asarray(a) - b).max() / max(1.0, np.abs(b).max()))
     for i in range(len(states[0])):
         data.qpos[:], data.qvel[:], data.ctrl[:] = states[0][i], 0, states[2][i]
         mujoco.mj_forward(model, data)  # at rest: qfrc_bias is gravity alone
-        # gravcomp (in qfrc_passive) against gravity's bias force, over its size
-        left = np.abs(data.qfrc_gravcomp - data.qfrc_bias).max() / np.abs(data.qfrc_bias).max()
-        worst["gravity"] = max(worst["gravity"], float(left))
+        # what acts: gravity's bias force less what gravcomp (in qfrc_passive) cancels
+        theirs = dict(gravity=data.qfrc_bias - data.qfrc_gravcomp)
         data.qvel[:] = states[1][i]
         mujoco.mj_forward(model, data)
         full = np.zeros((model.nv, model.nv))
         mujoco.mj_fullM(model, data, full)
-        # c: qfrc_bias less its gravity part, which qfrc_gravcomp equals
-        theirs = dict(M=full, c=data.qfrc_bias - data.qfrc_gravcomp, qacc=data.qacc.copy())
+        theirs.update(M=full, bias=data.qfrc_bias - data.qfrc_gravcomp, qacc=data.qacc.copy())
         mujoco.mj_step(model, data)
         theirs.update(qpos=data.qpos, qvel=data.qvel)
         for name, value in theirs.items():
@@ -56,14 +58,23 @@ model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
 rng = np.random.default_rng(0)
 n = 300
 low, high = model.jnt_range.T
-# ctrl beyond its range too, which MuJoCo clamps
+torque = model.actuator_ctrlrange[:, 1]
+# torques beyond the motors' range too, which MuJoCo clamps
 states = (rng.uniform(low, high, (n, 7)), rng.uniform(-3, 3, (n, 7)),
-          rng.uniform(low - 0.2, high + 0.2, (n, 7)))
+          rng.uniform(-1.2 * torque, 1.2 * torque, (n, 7)))
 result = {"panda": errors(model, states)}
-model.dof_damping[:] = rng.uniform(0.5, 5.0, 7)  # joint damping: implicit, as kv
-result["damped"] = errors(model, tuple(x[:50] for x in states))
-model.actuator_ctrllimited[::2] = 0  # ctrl past their range then acts unclamped
-result["damped, some ctrl unlimited"] = errors(model, tuple(x[:50] for x in states))
+# Every other code path at once (50 states): joint damping (implicit), ctrl past its
+# range acting unclamped on every other motor, and half of gravity cancelled on every
+# moving body (in the spec: MuJoCo skips gravcomp in a model compiled with none).
+spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+for body in spec.bodies:
+    body.gravcomp = 0.0 if body.name in ("world", "link0") else 0.5
+for joint, damping in zip(spec.joints, rng.uniform(0.5, 5.0, 7)):
+    joint.damping = [damping, 0.0, 0.0]  # MjSpec: a 3-vector, dof_damping its first
+for actuator in spec.actuators[::2]:
+    actuator.ctrllimited = 0
+result["damped, some ctrl unlimited, gravcomp 0.5"] = errors(
+    spec.compile(), tuple(x[:50] for x in states))
 print(json.dumps(result))
 """
 
@@ -73,10 +84,10 @@ def jit(fn):
 
 
 def test_dynamics_match_mujoco_c_in_float64():
-    """300 random states (angles over the joint ranges, speeds to 3 rad/s, ctrl past
-    ctrlrange too): mass matrix, Coriolis forces, mj_forward's qacc and one mj_step,
-    relative to max(1, |MuJoCo's|); and the same with joint damping on (50 states),
-    then also with every other actuator's ctrl unlimited."""
+    """300 random states (angles over the joint ranges, speeds to 3 rad/s, torques past
+    the motors' range too): mass matrix, gravity, all bias forces, mj_forward's qacc
+    and one mj_step, relative to max(1, |MuJoCo's|); and the same with joint damping,
+    every other motor's ctrl unlimited and gravcomp 0.5 (50 states)."""
     result = run_script(DYNAMICS_SCRIPT, JAX_ENABLE_X64="1")
     print("max relative errors against MuJoCo C:", json.dumps(result, indent=1))
     for errors in result.values():
@@ -164,8 +175,8 @@ def _edited(edit):
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda m: m.body_gravcomp.__setitem__(m.body("link3").id, 0), "gravcomp=1"),
-        (lambda m: m.body_gravcomp.__setitem__(m.body("hand").id, 0.5), "gravcomp=1"),
+        (lambda m: m.body_gravcomp.__setitem__(m.body("link3").id, 1), "same gravcomp"),
+        (lambda m: m.body_gravcomp.__setitem__(m.body("hand").id, 0.5), "same gravcomp"),
         (lambda m: setattr(m.opt, "integrator", mujoco.mjtIntegrator.mjINT_EULER), "implicitfast"),
         (lambda m: m.jnt_axis.__setitem__(2, (0, 1, 0)), "serial chain of hinges"),
         (lambda m: m.jnt_pos.__setitem__(4, (0.01, 0, 0)), "serial chain of hinges"),
@@ -190,5 +201,7 @@ def test_reads_the_panda_as_seven_links_with_the_hand_on_the_last():
     assert arm.n == 7
     np.testing.assert_allclose(arm.mass[-1], model.body_mass[link7] + model.body_mass[hand])
     np.testing.assert_allclose(arm.mass[:-1], model.body_mass[model.body("link1").id : link7])
-    np.testing.assert_allclose(arm.armature, 0.1)
-    np.testing.assert_allclose(arm.servo_bias[:, 1], -arm.servo_gain)  # position servos
+    np.testing.assert_allclose(arm.armature, 0.0)  # none, as in PyBullet
+    np.testing.assert_allclose(arm.servo_gain, 1.0)  # torque motors: force = ctrl
+    np.testing.assert_allclose(arm.servo_bias, 0.0)
+    np.testing.assert_allclose(arm.ctrl_high, [87, 87, 87, 87, 12, 120, 120])  # panda-gym's

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from fresh_process import run_script
 from mujoco import mjx
+from panda_gym_reference import panda_gym_motion
 
 from envs.panda import NEUTRAL, XLA_CPU_OPTIONS, PandaReach
 from envs.panda_analytic import PandaReachAnalytic
@@ -144,22 +145,25 @@ def test_zero_action_holds_the_pose(env, start, step):
         state = step(state, jnp.zeros(3))
     drift = np.linalg.norm(env.ee_position(state) - env.ee_position(start))
     print(f"ee drift after 50 zero-action steps: {drift:.2e} m")
-    assert drift < 1e-3  # measured 2e-6 m (joint 7 turns 4 mrad to square the hand's yaw)
+    # Measured 3.6e-3 m; panda-gym's 1.1e-3 m. In both the target is the ee position
+    # plus the action, re-read every step, so the motors' sag under gravity adds up.
+    assert drift < 5e-3
     assert np.abs(state.obs[3:6]).max() < 1e-3
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_one_step_moves_the_ee_about_5cm(env, start, step, axis, sign):
+def test_one_step_moves_the_ee_as_panda_gym(env, start, step, axis, sign):
+    """A saturated action from the neutral pose moves the ee as far as panda-gym's first
+    step (0.013-0.034 m: its motors close about 60% of the 0.05 m target in 0.04 s)."""
     action = jnp.zeros(3).at[axis].set(sign)
-    moved = np.asarray(env.ee_position(step(start, action)) - env.ee_position(start)) * sign
-    print(f"action {np.asarray(action)}: ee moved {moved * sign}")
-    # Measured along the action 0.049 (x), 0.051 (y, z): the servos track a 0.05 m
-    # target to about 1 mm within the 0.04 s step; y and z overshoot by ~1 mm, and
-    # a z move drags x by 1.4 mm (coupled arm dynamics). panda-gym's PyBullet arm
-    # falls short of 0.05 too. The bounds leave ~4 mm for model changes, no more.
-    assert 0.045 < moved[axis] < 0.055
-    assert np.abs(np.delete(moved, axis)).max() < 0.003
+    moved = np.asarray(env.ee_position(step(start, action)) - env.ee_position(start))
+    theirs = panda_gym_motion()["saturated"]
+    row = theirs["actions"].index(np.asarray(action).tolist())
+    print(f"action {np.asarray(action)}: ee moved {moved}, panda-gym {theirs['step_m'][row][0]}")
+    # Measured at most 3.2 mm apart (-z: 0.029 m against 0.026 m).
+    assert abs(np.linalg.norm(moved) - theirs["step_m"][row][0]) < 0.004
+    assert moved[axis] * sign > 0.6 * np.linalg.norm(moved)  # mostly along the action
 
 
 def test_target_height_is_clipped_at_the_table(env, start, step):
@@ -224,9 +228,13 @@ def test_joint_control(env_class, start):
     moved = np.asarray(step(start, actions).pipeline_state.qpos - start.pipeline_state.qpos)
     assert np.abs(moved[0]).max() < 1e-4  # zeros hold the pose
     signed = np.concatenate([moved[1:8], -moved[8:]])
-    # About 0.05 rad on the commanded joint (measured 0.0496-0.0499: the servos close
-    # over 99% of a target step within the 0.04 s), the other joints nearly still.
+    # The motors ask each joint to close 10% of its error every 2 ms (PyBullet's
+    # position gain 0.1), so 20 substeps close 1 - 0.9^20 of the 0.05 rad step unless
+    # the joint's force limit binds; the others move a little through the arm's coupling.
     commanded = np.tile(np.eye(7, dtype=bool), (2, 1))
     print("joint moves along the command (rad):", signed[commanded].round(4))
-    np.testing.assert_allclose(signed[commanded], 0.05, atol=0.003)
+    closed = 0.05 * (1 - 0.9**20)
+    assert (signed[commanded] < closed + 1e-4).all() and (signed[commanded] > 0.015).all()
+    # measured: joints 6 and 7 both ways; the others 0.020-0.043 rad
+    assert (np.abs(signed[commanded] - closed) < 1e-4).sum() >= 4
     assert np.abs(signed[~commanded]).max() < 0.01
