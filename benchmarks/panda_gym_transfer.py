@@ -27,6 +27,7 @@ dependency of the project: `pip install panda-gym==3.0.7`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import importlib.metadata
 import importlib.util
@@ -222,13 +223,29 @@ def panda_gym_episodes(sim: PandaGym, policy: NumpyPolicy, goals=None, seeds=Non
     return out
 
 
-def our_episodes(env, policy: NumpyPolicy, episodes: int, seed: int):
-    """Goals drawn by our env's reset and the policy's observations `[n, steps + 1, 9]`."""
+@functools.cache
+def _compiled(env):
+    """Our env's batched reset, reset_to and step, compiled once for every policy."""
+    import jax
+
+    return (jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.reset_to)),
+            jax.jit(jax.vmap(env.step)))  # fmt: skip
+
+
+def our_episodes(env, policy: NumpyPolicy, episodes: int, seed: int, goals=None):
+    """Goals drawn by our env's reset (or these goals, the arm at the neutral pose) and
+    the policy's observations `[n, steps + 1, 9]`."""
     import jax
     import jax.numpy as jnp
 
-    reset, step = jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
-    state = reset(jax.random.split(jax.random.PRNGKey(seed), episodes))
+    from envs.panda import NEUTRAL
+
+    reset, reset_to, step = _compiled(env)
+    if goals is None:
+        state = reset(jax.random.split(jax.random.PRNGKey(seed), episodes))
+    else:
+        neutral = jnp.broadcast_to(jnp.asarray(NEUTRAL, jnp.float32), (len(goals), 7))
+        state = reset_to(neutral, jnp.asarray(goals, jnp.float32))
     obs = [np.asarray(state.obs)]
     for _ in range(policy.layout["episode_steps"]):
         state = step(state, jnp.asarray(policy(obs[-1])))
@@ -329,6 +346,11 @@ def compare(policy: NumpyPolicy, env, sim: PandaGym, episodes: int, seed: int,
         clock = time.perf_counter()
         own = panda_gym_episodes(sim, policy, seeds=seed + np.arange(episodes))
         own_ok = outcomes(own, threshold)
+        # and ours from those goals: whether a gap to ours comes from the goals drawn
+        _, ours_own = our_episodes(env, policy, episodes, seed, goals=own[:, 0, 6:9])
+        c = outcomes(ours_own, threshold)["final"]
+        row["ours_on_own_resets_goals_success"] = float(c.mean())
+        row["own_resets_episodes_agreeing"] = float((c == own_ok["final"]).mean())
         row["own_resets_success"] = float(own_ok["final"].mean())
         row["own_resets_success_any_step"] = float(own_ok["any_step"].mean())
         row["own_over_ours"] = float(own_ok["final"].mean() / max(a.mean(), 1e-12))
@@ -355,7 +377,8 @@ class Args:
 
 COLUMNS = (
     "policy", "epoch", "ours_success", "same_goals_success", "agreement",
-    "own_resets_success", "ours_success_any_step", "same_goals_success_any_step",
+    "own_resets_success", "ours_on_own_resets_goals_success", "ours_success_any_step",
+    "same_goals_success_any_step",
 )  # fmt: skip
 
 
