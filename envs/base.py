@@ -11,6 +11,9 @@ from brax.envs.base import Env
 
 RewardType = Literal["sparse", "dense"]
 REWARD_TYPES = get_args(RewardType)
+# How a Panda task reads its action: an ee displacement, or joint-angle increments.
+Control = Literal["ee", "joints"]
+CONTROLS = get_args(Control)
 
 
 class GoalEnv(Env, abc.ABC):

@@ -10,7 +10,6 @@ its first compile (XLA reads the variable once).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal, get_args
 
 import jax
 import jax.numpy as jnp
@@ -20,12 +19,10 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from envs.arm import ArmDynamics, ldl, ldl_solve
-from envs.base import GoalEnv
+from envs.base import CONTROLS, GoalEnv
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda.xml"
 XLA_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}  # CPU only: see the module doc
-Control = Literal["ee", "joints"]
-CONTROLS = get_args(Control)
 NEUTRAL = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
 # Hand pointing down, as panda-gym's IK target: grasp-frame x -> +x, y -> -y, z -> -z.
 DOWN = np.diag([1.0, -1.0, -1.0]).astype(np.float32)

@@ -19,8 +19,7 @@ import flax.struct
 import jax.numpy as jnp
 
 from envs import ENV_NAMES, env_class, make_env
-from envs.base import REWARD_TYPES, RewardType
-from envs.panda import CONTROLS, Control
+from envs.base import CONTROLS, REWARD_TYPES, Control, RewardType
 from mjxher import her
 from mjxher.her import RELABEL_MODES, RelabelMode
 

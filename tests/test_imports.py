@@ -37,3 +37,14 @@ def test_importing_every_module_and_train_py_starts_no_jax_backend():
                  "envs.panda", "benchmarks.common"):  # fmt: skip
         assert name in modules, name
     assert result["first_to_start_a_backend"] is None, result["first_to_start_a_backend"]
+
+
+def test_the_settings_load_no_env_until_one_is_asked_for():
+    """The registry imports an env's module on first use: reading the settings (and
+    `--help`) loads neither the Panda's MJCF code nor the Reacher's."""
+    loaded = run_script(
+        "import json, sys, mjxher.config, mjxher.grid\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.startswith('envs'))))",
+        JAX_PLATFORMS="cpu",
+    )
+    assert loaded == ["envs", "envs.base", "envs.registry"], loaded
