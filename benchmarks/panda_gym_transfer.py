@@ -265,7 +265,7 @@ def outcomes(obs: np.ndarray, threshold: float) -> dict:
 
 
 def compare(policy: NumpyPolicy, env, sim: PandaGym, episodes: int, seed: int,
-            own_resets: bool = True) -> dict:  # fmt: skip
+            own_resets: bool = True, goal_sets: int = 0) -> dict:  # fmt: skip
     """The policy in ours and in panda-gym from the same goals (and from its resets)."""
     threshold = policy.layout["threshold"]
     clock = time.perf_counter()
@@ -355,7 +355,34 @@ def compare(policy: NumpyPolicy, env, sim: PandaGym, episodes: int, seed: int,
         row["own_resets_success_any_step"] = float(own_ok["any_step"].mean())
         row["own_over_ours"] = float(own_ok["final"].mean() / max(a.mean(), 1e-12))
         row["seconds"]["own_resets"] = round(time.perf_counter() - clock, 1)
+    if goal_sets:
+        clock = time.perf_counter()
+        row["goal_sets"] = goal_set_success(env, sim, policy, episodes, seed, goal_sets)
+        row["seconds"]["goal_sets"] = round(time.perf_counter() - clock, 1)
     return row
+
+
+def panda_gym_goals(sim: PandaGym, seeds) -> np.ndarray:
+    """The goals of panda-gym's resets with these seeds (float32, as it observes them)."""
+    return np.stack([sim.reset(int(seed))[6:9] for seed in seeds])
+
+
+def goal_set_success(env, sim: PandaGym, policy: NumpyPolicy, episodes: int, seed: int,
+                     sets: int) -> dict:  # fmt: skip
+    """Success in ours over further sets of `episodes` goals: `sets` drawn by our reset
+    (seeds after `seed`) and `sets` by panda-gym's (the seeds after its own resets'):
+    how much a rate moves with the goals drawn alone."""
+    threshold = policy.layout["threshold"]
+    ours, theirs = [], []
+    for k in range(1, sets + 1):
+        _, obs = our_episodes(env, policy, episodes, seed + k)
+        ours.append(float(outcomes(obs, threshold)["final"].mean()))
+        goals = panda_gym_goals(sim, seed + k * episodes + np.arange(episodes))
+        _, obs = our_episodes(env, policy, episodes, seed, goals=goals)
+        theirs.append(float(outcomes(obs, threshold)["final"].mean()))
+    return {"our_reset_seeds": [seed + k for k in range(1, sets + 1)], "our_reset_draws": ours,
+            "panda_gym_seed_starts": [seed + k * episodes for k in range(1, sets + 1)],
+            "panda_gym_draws": theirs}  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -370,6 +397,8 @@ class Args:
     """Our env: panda-reach (MJX) or panda-reach-analytic (the same dynamics in closed form)."""
     own_resets: bool = True
     """Also run panda-gym from its own resets."""
+    goal_sets: int = 0
+    """Also run ours from this many further goal sets of each draw (ours, panda-gym's)."""
     out_dir: Path | None = None
     """Where panda_gym_transfer.json and .md go (default
     docs/results/<platform>-<commit>-panda-transfer)."""
@@ -433,7 +462,9 @@ def main(args: Args, print_fn=print) -> int:
         theirs, ours = sim.interface(), our_interface(env)
         rows = []
         for path, policy in zip(args.policies, policies, strict=True):
-            row = compare(policy, env, sim, args.episodes, args.seed, args.own_resets)
+            row = compare(
+                policy, env, sim, args.episodes, args.seed, args.own_resets, args.goal_sets
+            )
             rows.append({"policy": str(path), **row})
             print_fn(table(rows[-1:]).splitlines()[-1])
     finally:

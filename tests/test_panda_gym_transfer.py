@@ -28,7 +28,7 @@ from envs import make_env  # noqa: E402
 from mjxher.policy import NumpyPolicy  # noqa: E402
 
 REFERENCE = Path(__file__).parent / "reference"
-WEAK = REFERENCE / "exported_panda_motors_epoch3.npz"
+WEAK = REFERENCE / "policy_panda_motors_epoch3.npz"
 EPISODES = 24
 
 
