@@ -4,14 +4,16 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from mujoco import mjx
 
 from envs.panda import XLA_CPU_OPTIONS
 from envs.panda_push import N_ARM
 
-BEHIND = 0.055  # m from the cube's centre to the ee's, behind it, before pushing
+BEHIND = 0.045  # m from the cube's centre to the ee's, behind it, before pushing
 PUSH_HEIGHT = 0.02  # the ee at the cube's centre height
 CLEAR_HEIGHT = 0.1  # above the cube (top at 0.04), fingers 7 mm below the ee, overshoot
-PUSH_STEP = 0.02  # m per step while pushing
+PUSH_STEP = 0.015  # m past the cube's face, at most
+TAP_GAIN = 0.2  # m of tap per m left to go
 CONTACT = 0.031  # m from the cube's centre to the ee's when the fingers touch it
 
 
@@ -23,10 +25,10 @@ def jit(fn):
 def scripted_action(obs: jax.Array) -> jax.Array:
     """Move behind the cube (seen from the goal), lower, push it to the goal: `[..., 3]`.
 
-    Low and behind the cube, near the cube-goal line, it pushes toward a point on that
-    line, slower near the goal (a cube let go at speed slides on). Otherwise: low near
-    the cube it first lifts straight up (so as not to knock it), then moves above the
-    point behind the cube and lowers there.
+    Low and behind the cube, near the cube-goal line, it taps the cube along that line
+    and waits while it slides. Otherwise: low near the cube it first lifts straight up
+    (so as not to knock it), then moves above the point behind the cube and lowers
+    there. Once the cube is within 1.5 cm of the goal it lifts away.
     """
     ee, cube, goal = obs[..., 0:3], obs[..., 6:9], obs[..., 18:21]
     to_goal = (goal - cube)[..., :2]
@@ -36,13 +38,16 @@ def scripted_action(obs: jax.Array) -> jax.Array:
     offset = ee[..., :2] - behind
     along = jnp.sum(offset * u, axis=-1, keepdims=True)  # > 0: past the start point
     across = jnp.abs(offset[..., 0:1] * u[..., 1:2] - offset[..., 1:2] * u[..., 0:1])
-    low = ee[..., 2:3] < PUSH_HEIGHT + 0.015
+    # low enough to push at the cube's middle (high, a push tips it over)
+    low = ee[..., 2:3] < PUSH_HEIGHT + 0.007
     pushing = low & (across < 0.03) & (along > -0.04) & (along < 0.04)
+    # PyBullet's motors (position gain 0.1 per 2 ms) move the ee at ~50/s x (target -
+    # position): a target s past the cube's face kicks it at > 50 s m/s (soft contacts
+    # rebound: up to twice that), and it slides on v^2 / (2 mu g), mu = 0.25. So tap
+    # it, in proportion to what is left to go, and wait while it slides.
+    moving = jnp.linalg.norm(obs[..., 12:14], axis=-1, keepdims=True) > 0.03
+    step = jnp.where(moving, 0.0, jnp.clip(TAP_GAIN * distance, 0.0, PUSH_STEP))
     # from where the fingers touch the cube (their 1 cm half-width plus its 2 cm)
-    # the cube slides on v^2 / (2 mu g) (mu 0.25): push only what that leaves to go
-    slide = jnp.sum(obs[..., 12:14] ** 2, axis=-1, keepdims=True) / (2 * 0.25 * 9.81)
-    # (less 5 mm for the arm's own lag; negative: back off, so the arm stops short)
-    step = jnp.clip(0.3 * (distance - slide) - 0.005, -0.01, PUSH_STEP)
     push_xy = cube[..., :2] + (step - CONTACT) * u
     near_cube = jnp.linalg.norm(ee[..., :2] - cube[..., :2], axis=-1, keepdims=True) < 0.08
     lift = ~pushing & near_cube & (ee[..., 2:3] < CLEAR_HEIGHT - 0.02)
@@ -54,12 +59,70 @@ def scripted_action(obs: jax.Array) -> jax.Array:
     # there: leave the cube alone, straight up
     target = jnp.where(distance < 0.015, up, target)
     move = target - ee
-    # pushing, at most 2 cm per step (0.5 m/s): a faster cube slides on for > 5 cm
-    scale = jnp.minimum(1.0, PUSH_STEP / jnp.maximum(jnp.linalg.norm(move, axis=-1, keepdims=True), 1e-6))
+    # pushing, at most PUSH_STEP per step (the ee's speed at the cube follows from it)
+    norm = jnp.maximum(jnp.linalg.norm(move, axis=-1, keepdims=True), 1e-6)
+    scale = jnp.minimum(1.0, PUSH_STEP / norm)
     move = jnp.where(pushing, move * scale, move)
-    # lowering: at most 3 cm per step, else the arm overshoots into the table
-    move = move.at[..., 2].max(-0.03)
+    # lowering: at most 3 cm per step, 1.5 cm near the table, else the arm overshoots
+    # into it (and the fingers, pressed on the table, shoot the cube away)
+    move = move.at[..., 2].max(jnp.where(ee[..., 2] < 0.05, -0.015, -0.03))
     return jnp.clip(move / 0.05, -1.0, 1.0)
+
+
+def c_scripted_states(env, qpos: np.ndarray, goal: np.ndarray) -> dict:
+    """Every 2 ms state of a scripted episode from rest at `qpos` (14), stepped by C
+    MuJoCo (float64) on the env's MjModel, the control computed by the env's own JAX
+    functions: qpos, qvel, ctrl (the motors' torques for the coming step) and the
+    solver's warm start, `[T x substeps, ...]`."""
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:], d.mocap_pos[0] = qpos, goal
+    mujoco.mj_forward(m, d)
+    targets, torques = jit(env._joint_targets), jit(env._motor_torques)
+    observe, policy = jit(env._observation_of), jit(scripted_action)
+    states = {"qpos": [], "qvel": [], "ctrl": [], "qacc_warmstart": []}
+    for _ in range(env.episode_length):
+        action = policy(observe(d.qpos, d.qvel, goal))
+        target = targets(d.qpos[:N_ARM], d.qvel[:N_ARM], action)
+        for _ in range(env.n_substeps):
+            d.ctrl[:] = torques(d.qpos[:N_ARM], d.qvel[:N_ARM], target)
+            for name, values in states.items():
+                values.append(getattr(d, name).copy())
+            mujoco.mj_step(m, d)
+    return {name: np.stack(values) for name, values in states.items()}
+
+
+def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
+    """From each state, one mj_step (C) and one mjx.step (in JAX's precision): the
+    largest differences of the cube's position (m) and of the arm's joint angles (rad)
+    after it, one per state."""
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    c_qpos = []
+    for i in range(len(states["qpos"])):
+        for name, values in states.items():
+            getattr(d, name)[:] = values[i]
+        d.mocap_pos[0] = goal
+        mujoco.mj_step(m, d)
+        c_qpos.append(d.qpos.copy())
+    c_qpos = np.stack(c_qpos)
+    dtype = jnp.zeros(()).dtype  # float64 with x64 on
+
+    def mjx_step(qpos, qvel, ctrl, warm):
+        data = mjx.make_data(env.model).replace(
+            qpos=qpos,
+            qvel=qvel,
+            ctrl=ctrl,
+            qacc_warmstart=warm,
+            mocap_pos=jnp.asarray(goal, dtype)[None],
+        )
+        return mjx.step(env.model, data).qpos
+
+    names = ("qpos", "qvel", "ctrl", "qacc_warmstart")
+    mjx_qpos = np.asarray(jit(jax.vmap(mjx_step))(*(jnp.asarray(states[k], dtype) for k in names)))
+    error = np.abs(mjx_qpos - c_qpos)
+    start = env._object_qpos
+    return {"cube": error[:, start : start + 3].max(-1), "arm": error[:, :N_ARM].max(-1)}
 
 
 def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions: np.ndarray):
@@ -81,7 +144,9 @@ def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions: np.ndarray):
     for action in actions:
         target = targets(*(jnp.asarray(x, dtype) for x in (d.qpos[:N_ARM], d.qvel[:N_ARM], action)))
         for _ in range(env.n_substeps):
-            d.ctrl[:] = torques(jnp.asarray(d.qpos[:N_ARM], dtype), jnp.asarray(d.qvel[:N_ARM], dtype), target)
+            d.ctrl[:] = torques(
+                jnp.asarray(d.qpos[:N_ARM], dtype), jnp.asarray(d.qvel[:N_ARM], dtype), target
+            )
             mujoco.mj_step(m, d)
         out.append(obs())
     return np.stack(out)

@@ -27,16 +27,18 @@
   What MuJoCo changes: contacts are soft (solref 0.02 s, solimp's default impedance:
   a resting cube sinks a fraction of a millimetre), the friction cone is pyramidal and
   a single convex problem is solved per step (Newton), where Bullet solves hard
-  contacts with sequential impulses (50 iterations, ERP/CFM). Solver: at most 4
-  Newton iterations of 6 line-search steps (it converges in 2-3 with these few
-  contacts; MJX's vmapped loop runs as long as the slowest env). Bullet's default
+  contacts with sequential impulses (50 iterations, ERP/CFM). Solver: Newton, at
+  most 20 iterations of 10 line-search steps (MuJoCo's 100 and 50 are never needed:
+  over a scripted pushing episode C MuJoCo needs 2.5 on average, 13 at most). Capped
+  at 4, a fifth of the steps stopped short; MJX and C then differed by up to 1 mm of
+  cube motion in one 2 ms step, and the cube was kicked away. Bullet's default
   linear and angular body damping (0.04) are left out.
   Joint limits disabled as in panda.xml (the env clips the joint targets).
 -->
 <mujoco model="mjxher_panda_push">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="0.002" gravity="0 0 -9.81" integrator="implicitfast" cone="pyramidal"
-          iterations="4" ls_iterations="6">
+          iterations="20" ls_iterations="10">
     <flag limit="disable"/>
   </option>
   <default>
