@@ -29,12 +29,19 @@ def _panda_reach_analytic() -> type[GoalEnv]:
     return PandaReachAnalytic
 
 
+def _panda_push() -> type[GoalEnv]:
+    from envs.panda_push import PandaPush
+
+    return PandaPush
+
+
 # Imported on first use: a Panda run need not load the Reacher, nor --help either.
 _FACTORIES = {
     "reacher": _reacher,
     "reacher-analytic": _reacher_analytic,
     "panda-reach": _panda_reach,
     "panda-reach-analytic": _panda_reach_analytic,
+    "panda-push": _panda_push,
 }
 
 ENV_NAMES = tuple(_FACTORIES)

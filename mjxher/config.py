@@ -62,8 +62,9 @@ class TrainConfig:
 
     env: str = _setting("reacher", PROGRAM)
     """Task: reacher (Gymnasium Reacher-v5 as MJX), reacher-analytic (the same model and
-    physics in closed form, far fewer kernels per step), panda-reach (MJX), or
-    panda-reach-analytic (the same Panda, MuJoCo's equations in plain JAX)."""
+    physics in closed form, far fewer kernels per step), panda-reach (MJX),
+    panda-reach-analytic (the same Panda, MuJoCo's equations in plain JAX), or
+    panda-push (panda-gym's Push: the Panda pushes a cube on the table, MJX contacts)."""
     reward: RewardType = _setting("sparse", TRACED)
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
     threshold: float | None = _setting(None, TRACED)
