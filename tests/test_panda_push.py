@@ -136,7 +136,7 @@ def test_scripted_pusher_solves_the_task(scripted):
     print(f"scripted: {success:.1%} of {EPISODES} (at reset {np.mean(start < 0.05):.1%})")
     assert success >= 0.75
     assert np.all(obs[:, :, 8] > 0.0)  # the cube stayed on the table
-    assert np.all(obs[:, :, 2] > -0.005)  # the fingers stayed above the table's top
+    assert np.all(obs[:, :, 2] > -0.005)  # the ee: the fingers on the table hold it up
 
 
 def pushing_episodes(scripted, n):
@@ -149,8 +149,8 @@ def pushing_episodes(scripted, n):
 def test_c_mujoco_replays_mjx_episodes(env, scripted):
     """MJX's actions of two long pushes, replayed with C MuJoCo stepping the physics.
 
-    The arm follows to 1.0 mm; the cube, kicked at each tap, ends 8.4 cm apart
-    (measured): small differences of one step grow (see the one-step tests)."""
+    Measured: the arm follows to 1.0 and 3.8 mm; the cube, kicked at each tap, ends
+    8.4 and 7.4 cm apart: small differences of one step grow (the one-step tests)."""
     obs0, obs, actions = scripted
     for i in pushing_episodes(scripted, 2):
         qpos = np.concatenate([NEUTRAL, obs0[i, OBJECT], [1.0, 0, 0, 0]])
