@@ -8,8 +8,8 @@
     x_offset=-0.3)), its top at z = 0, as a plane: it ends nowhere, where
     panda-gym's ends at x = 0.25 and |y| = 0.35 (a cube pushed past them falls to
     its floor at z = -0.4, lost: the ee cannot go below z = 0). MJX's plane-box test
-    is far cheaper than its box-box one: 178 against 328 ms per 16-env step on 2
-    CPU cores. The floor here is only drawn;
+    is far cheaper than its box-box one (178 against 328 ms per 16-env step on 2
+    CPU cores, with 4 and 100 solver iterations). The floor here is only drawn;
   - the object: a 0.04 m cube of 1 kg on a free joint (push.py), and the goal's
     marker, a mocap box with no contacts (panda-gym's ghost "target");
   - collision boxes for the hand and the two closed fingers, around panda-gym's
