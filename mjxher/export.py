@@ -58,14 +58,14 @@ def observation_layout(config: TrainConfig, env) -> dict:
                 "size": 3,
                 "meaning": f"end-effector displacement: target = ee position + "
                 f"{env.ee_step} m x action (target z clipped to >= 0), reached by "
-                "inverse kinematics with the hand pointing down and joint position servos",
+                "inverse kinematics with the hand pointing down and position-control motors",
                 "scale": env.ee_step,
             }
         else:
             action = {
                 "size": 7,
                 "meaning": f"joint target change: target angles = current + {env.joint_step} "
-                "rad x action, held by joint position servos",
+                "rad x action, driven by position-control motors",
                 "scale": env.joint_step,
             }
         return {
