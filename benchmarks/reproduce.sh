@@ -21,6 +21,8 @@ out=${2:?usage: reproduce.sh STEP OUT_DIR}
 mkdir -p "$out"
 out=$(cd "$out" && pwd)  # absolute: mjx-epoch runs one command from another folder
 export PYTHONUNBUFFERED=1
+# The benchmark scripts import `benchmarks.common`: the repo root on the path.
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 
 run() {  # run NAME LIMIT COMMAND...: the command's output in OUT_DIR/NAME.log
   local name=$1 limit=$2
