@@ -108,9 +108,16 @@ class Trainer:
 
     def sample(self, buffer: EpisodeBufferState, key: jax.Array, hp: HParams):
         """One training batch from the buffer, relabelled with this run's strategy and k."""
+        cfg = self.config
+        if cfg.relabel == "insert":
+            # Compiled in. The stored copies carry the hindsight goals; a strategy that
+            # stores none (`none`) relabels nothing at sample time either.
+            strategy, k = jnp.int32(her.strategy_id(cfg.strategy)), jnp.float32(cfg.k)
+        else:
+            strategy, k = hp.strategy, hp.k
         return sample_transitions(
-            self.env, self.buffer, buffer, key, self.config.batch_size,
-            hp.strategy, hp.k, hp.threshold, hp.dense,
+            self.env, self.buffer, buffer, key, cfg.batch_size, strategy, k, hp.threshold,
+            hp.dense,
         )  # fmt: skip
 
     def updated_normalizer(self, sac_state, obs: jax.Array, key: jax.Array, hp: HParams):

@@ -2,12 +2,14 @@
 run's files and resume work, and the Trainer's options (learned alpha, the input
 normaliser, relabelling at insertion) do what they say."""
 
+import dataclasses
 import json
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from protocols import TINY
 
 from mjxher import TrainConfig, Trainer
 from mjxher.run import train
@@ -114,7 +116,8 @@ def test_insert_mode_stores_future_goals_and_samples_their_share(options_epoch):
     goal_t = distance.argmin(axis=-1)  # [e, T, copies]: the index t' each goal came from
     assert distance.min(axis=-1).max() < 1e-6  # each is an achieved goal of its episode
     t = np.arange(OPTIONS.steps)[None, :, None]
-    assert (goal_t > t).all()  # future: after the transition
+    assert (goal_t > t).all()  # future: after the transition,
+    assert (goal_t < OPTIONS.steps).mean() > 0.6  # and not only the final step (about 0.82)
     # Each sampled row is one of 1 + 2 stored copies, 2 of them relabelled.
     assert abs(metrics["relabelled_share"] - 2 / 3) < 0.12
 
@@ -137,3 +140,16 @@ def test_normalised_inputs_are_standardised_over_the_rollouts(options_epoch):
     standardised = lambda x: (np.abs(x.mean(axis=0)).max() <= 0.3  # noqa: E731
                               and np.abs(x.std(axis=0) - 1).max() <= 0.3)  # fmt: skip
     assert standardised(inputs) and not standardised(raw)
+
+
+def test_insert_mode_without_hindsight_trains_on_the_original_goals():
+    """`report --strategy none` (plain SAC, the report's insert mode): no copies are
+    stored and none are drawn at sample time either."""
+    config = dataclasses.replace(TINY, relabel="insert", strategy="none")
+    trainer = Trainer(config)
+    hp = config.hparams()
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0), hp)
+    _, metrics = jax.jit(trainer.epoch)(state, hp)
+    assert trainer.buffer.copies == 0
+    assert float(metrics["relabelled_share"]) == 0.0
+    assert np.isfinite(float(metrics["critic_loss"]))
