@@ -188,8 +188,11 @@ def test_scripted_policy_reaches_the_goal(env):
         obs = state.obs
         return env.success(env.achieved_goal(obs), env.desired_goal(obs)), state.reward
 
-    success, reward = final_success(jax.random.split(jax.random.PRNGKey(2), 1000))
-    print(f"scripted policy: final-step success {float(success.mean()):.3f} over 1000 episodes")
+    # 1,000 closed-form episodes; 200 of MJX's, whose 20 substeps x 50 steps of 1,000
+    # envs ran for minutes on CI's two cores (test_panda_analytic pins the two together).
+    episodes = 200 if env.backend == "mjx" else 1000
+    success, reward = final_success(jax.random.split(jax.random.PRNGKey(2), episodes))
+    print(f"scripted policy: final-step success {float(success.mean()):.3f} over {episodes}")
     assert success.mean() >= 0.99
     np.testing.assert_array_equal(reward, success - 1.0)  # sparse reward agrees
 
