@@ -134,10 +134,18 @@ class PandaReach(GoalEnv):
     def reset_to(self, qpos: jax.Array, goal: jax.Array) -> State:
         """The state at rest at joint angles `qpos`, with this goal (ctrl, the motors'
         torques of the last 2 ms step, is zero: none has run yet)."""
+        return self._at_rest(qpos, goal)
+
+    def _at_rest(self, qpos: jax.Array, goal: jax.Array) -> State:
+        """The state at rest at the model's generalised positions `qpos`, no torque yet,
+        with this goal (tasks with more bodies than the arm pass all of theirs)."""
         # The goal is the mocap target's position: it lives in the MJX state, as
         # Reacher's target does, and shows in renders.
         data = mjx.make_data(self.model).replace(
-            qpos=qpos, qvel=jnp.zeros_like(qpos), ctrl=jnp.zeros_like(qpos), mocap_pos=goal[None]
+            qpos=qpos,
+            qvel=jnp.zeros(self.mj_model.nv, qpos.dtype),
+            ctrl=jnp.zeros(self.mj_model.nu, qpos.dtype),
+            mocap_pos=goal[None].astype(qpos.dtype),
         )
         data = mjx.forward(self.model, data)
         obs = self._observation(data)

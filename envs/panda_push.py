@@ -93,17 +93,7 @@ class PandaPush(PandaReach):
             object_pos = jnp.array([0.0, 0.0, self.object_size / 2])
         upright = jnp.array([1.0, 0.0, 0.0, 0.0])
         full = jnp.concatenate([qpos, object_pos, upright]).astype(qpos.dtype)
-        data = mjx.make_data(self.model)
-        data = data.replace(
-            qpos=full,
-            qvel=jnp.zeros(self.mj_model.nv, full.dtype),
-            ctrl=jnp.zeros(self.mj_model.nu, full.dtype),
-            mocap_pos=goal[None].astype(full.dtype),
-        )
-        data = mjx.forward(self.model, data)
-        obs = self._observation(data)
-        zero = jnp.zeros((), jnp.float32)
-        return State(data, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
+        return self._at_rest(full, goal)
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state
