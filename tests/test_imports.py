@@ -1,6 +1,9 @@
 """Importing the project starts no JAX backend: `jax.distributed.initialize` must be able
 to run after every import (train.py imports first, then initialises for --distributed)."""
 
+import ast
+from pathlib import Path
+
 from fresh_process import run_script
 
 IMPORT_ALL = """
@@ -48,3 +51,23 @@ def test_the_settings_load_no_env_until_one_is_asked_for():
         JAX_PLATFORMS="cpu",
     )
     assert loaded == ["envs", "envs.base", "envs.registry"], loaded
+
+
+TOOLS_NOT_DEPENDENCIES = {"pybullet", "panda_gym"}  # pyproject.toml installs neither
+
+
+def test_no_test_module_imports_a_tool_that_ci_does_not_install():
+    """A top-level `import pybullet` in a test module stops collection where pybullet is
+    missing (CI): such modules must go through `pytest.importorskip` or committed data."""
+    offenders = []
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        for node in ast.parse(path.read_text()).body:  # module level only
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            offenders += [f"{path.name}: {n}" for n in names
+                          if n.split(".")[0] in TOOLS_NOT_DEPENDENCIES]  # fmt: skip
+    assert not offenders, offenders

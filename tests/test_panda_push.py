@@ -5,12 +5,12 @@ the float64 comparison compiles its own in a fresh process (x64 is process-wide)
 """
 
 import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-import pybullet
 import pytest
 from fresh_process import run_script
 from panda_push_reference import (
@@ -25,6 +25,7 @@ from envs.panda import MODEL_PATH as REACH_MODEL_PATH
 from envs.panda import NEUTRAL
 from envs.panda_push import N_ARM, PandaPush, euler_from_quaternion
 
+REFERENCE = Path(__file__).parent / "reference"
 EPISODES = 64
 HALF_RANGE = 0.15  # push.py: obj_xy_range = goal_xy_range = 0.3, centred on (0, 0)
 # Observation slices (panda-gym's order): ee, ee velocity, object, euler, v, omega, goal.
@@ -78,14 +79,11 @@ def test_arm_is_panda_reach_arm(env):
 
 
 def test_euler_is_pybullets():
-    quat = np.random.default_rng(0).normal(size=(200, 4))
-    # and the gimbal-lock branches: pitch +-90 degrees
-    quat[:2] = [[np.cos(0.7), 0.1, np.sin(0.7), 0.0], [np.cos(0.7), 0.0, -np.sin(0.7), 0.1]]
-    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-    quat[:2] = [[0.5, 0.5, 0.5, -0.5], [0.5, -0.5, -0.5, -0.5]]  # exactly +-90 degrees
-    ours = np.asarray(euler_from_quaternion(jnp.asarray(quat, jnp.float32)))
-    theirs = np.array([pybullet.getEulerFromQuaternion([x, y, z, w]) for w, x, y, z in quat])
-    np.testing.assert_allclose(ours, theirs, atol=2e-5)
+    """Our quaternion-to-Euler conversion gives PyBullet's angles, at pitch +-90 degrees
+    too (tests/reference/pybullet_euler.npz, made by benchmarks/make_euler_reference.py)."""
+    reference = np.load(REFERENCE / "pybullet_euler.npz")
+    ours = np.asarray(euler_from_quaternion(jnp.asarray(reference["quat"], jnp.float32)))
+    np.testing.assert_allclose(ours, reference["euler"], atol=2e-5)
 
 
 def test_reset_distribution_is_panda_gyms(resets):
