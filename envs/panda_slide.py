@@ -1,0 +1,115 @@
+"""PandaSlide in MJX: panda-gym 3's PandaSlide-v3 task on our Panda MJCF, with contacts.
+
+PandaPush's arm, control and observation; a low-friction puck, a longer table and a
+goal beyond the arm's reach: the puck must be struck so that it slides to the goal.
+envs/assets/panda_slide.xml says what MuJoCo changes against PyBullet.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax.envs.base import State
+from mujoco import mjx
+
+from envs.panda_push import N_ARM, PandaPush, _rotate
+
+MODEL_PATH = Path(__file__).parent / "assets" / "panda_slide.xml"
+# slide.py create_table(length=1.4, width=0.7, height=0.4, x_offset=-0.1): its top.
+TABLE_X = (-0.8, 0.6)
+TABLE_HALF_WIDTH = 0.35
+DROPPED = -10.0  # z of the puck's table plane once the puck is off the table (below the floor)
+# Bullet's default damping of a multibody's base (btMultiBody, 0.04 linear and angular):
+# acceleration -(K1 + K2 |v|) v, torque -I (K1 + K2 |w|) w. Measured in panda-gym: the
+# puck sliding at 0.3, 0.6, 1.0 m/s decelerates at 0.212, 0.242, 0.283 m/s^2, against
+# mu g + 0.04 v + 0.04 v^2 = 0.212, 0.235, 0.276 (mu = 0.02).
+DAMPING_K1 = 0.04
+DAMPING_K2 = 0.04
+
+
+class PandaSlide(PandaPush):
+    """The Panda, gripper blocked closed, must slide a puck to a goal it cannot reach.
+
+    panda-gym 3.0.7 (envs/tasks/slide.py, envs/panda_tasks.py PandaSlideEnv): a
+    cylinder puck (radius 0.03, height 0.03, 1 kg, lateral friction 0.04) starts at
+    rest, upright, at (0, 0, 0.03) + U([-0.15, 0.15]^2 x {0}); the goal at (0, 0, 0.03)
+    + U([0.25, 0.55] x [-0.15, 0.15] x {0}); the arm at its neutral pose. The puck's
+    centre rests at z = 0.015 (its half height), so it starts 1.5 cm above the table
+    and drops, and the goal stays 1.5 cm above any puck at rest: success needs the
+    puck within sqrt(0.05^2 - 0.015^2) = 4.77 cm of the goal in xy. Table top: x in
+    [-0.8, 0.6], |y| <= 0.35; a puck whose centre leaves it falls to the floor (z =
+    -0.4). Observation (21) and control as PandaPush's. Episodes are 50 steps.
+    """
+
+    goal_low = (0.25, -0.15, 0.03)
+    goal_high = (0.55, 0.15, 0.03)
+    object_size = 0.06  # slide.py: the puck's radius and height are object_size / 2
+
+    def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
+        super().__init__(reward_type, threshold, control)
+        self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+        self.model = mjx.put_model(self.mj_model)
+        self._chain = self._read_chain(self.mj_model, self.mj_model.site("grasp").id)
+        self._object_qpos = self.mj_model.jnt_qposadr[self.mj_model.joint("object").id]
+        self._object_body = self.mj_model.body("object").id
+        self._object_mass = float(self.mj_model.body_mass[self._object_body])
+        self._object_inertia = jnp.asarray(self.mj_model.body_inertia[self._object_body])
+
+    def _at_rest(self, qpos: jax.Array, goal: jax.Array) -> State:
+        """The state at rest at these generalised positions (14), with this goal."""
+        mocap = jnp.stack([goal.astype(qpos.dtype), self._table_top(qpos)])
+        data = mjx.make_data(self.model).replace(
+            qpos=qpos,
+            qvel=jnp.zeros(self.mj_model.nv, qpos.dtype),
+            ctrl=jnp.zeros(self.mj_model.nu, qpos.dtype),
+            mocap_pos=mocap,
+        )
+        data = mjx.forward(self.model, data)
+        obs = self._observation(data)
+        zero = jnp.zeros((), jnp.float32)
+        return State(data, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        data = state.pipeline_state
+        target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action)
+
+        def substep(_, d):
+            d = d.replace(
+                ctrl=self._motor_torques(d.qpos[:N_ARM], d.qvel[:N_ARM], target),
+                xfrc_applied=self._damping(d.qpos, d.qvel),
+                mocap_pos=d.mocap_pos.at[1].set(self._table_top(d.qpos)),
+            )
+            return mjx.step(self.model, d)
+
+        data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
+        obs = self._observation(data)
+        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        return state.replace(pipeline_state=data, obs=obs, reward=reward)
+
+    def _table_top(self, qpos: jax.Array) -> jax.Array:
+        """Where the puck's table plane lies (3): z = 0 while the puck's centre is over
+        the table and not below its top, else under the floor, so the puck falls.
+
+        MJX has no cylinder-box test, so the table is a plane for the puck too; this
+        gives it panda-gym's edges. Once fallen, the puck stays down.
+        """
+        x, y, z = (qpos[self._object_qpos + i] for i in range(3))
+        over = (x > TABLE_X[0]) & (x < TABLE_X[1]) & (jnp.abs(y) < TABLE_HALF_WIDTH)
+        on_top = over & (z > 0.0)  # a puck at rest: 0.015
+        height = jnp.where(on_top, 0.0, DROPPED).astype(qpos.dtype)
+        return jnp.stack([jnp.zeros_like(height), jnp.zeros_like(height), height])
+
+    def _damping(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+        """Bullet's base damping of the puck, as applied forces `[nbody, 6]` (world
+        force, then torque): MuJoCo has no speed-dependent damping of its own."""
+        start = self._object_qpos
+        quat = qpos[start + 3 : start + 7]
+        vel, spin = qvel[N_ARM : N_ARM + 3], qvel[N_ARM + 3 : N_ARM + 6]  # spin: body axes
+        speed, rate = jnp.linalg.norm(vel), jnp.linalg.norm(spin)
+        force = -(DAMPING_K1 + DAMPING_K2 * speed) * self._object_mass * vel
+        torque = _rotate(quat, -(DAMPING_K1 + DAMPING_K2 * rate) * self._object_inertia * spin)
+        applied = jnp.zeros((self.mj_model.nbody, 6), qpos.dtype)
+        return applied.at[self._object_body].set(jnp.concatenate([force, torque]))
