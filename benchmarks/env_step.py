@@ -1,6 +1,7 @@
 """Env-only throughput and latency: one batched step, and a scanned rollout, per batch size.
 
 python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
+    python benchmarks/env_step.py --env panda-push --brax-peer ant --batch-sizes 16 1024
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ class Args:
     """Numbers of envs stepped in lockstep."""
     steps: int = 50
     """Steps of the scanned rollout (one episode)."""
-    brax_peer: bool = False
-    """Also time brax's own MJX reacher at the same batch sizes."""
+    brax_peer: str | None = None
+    """Also time this brax MJX env at the same batch sizes: reacher (ours' peer), or
+    ant or humanoid (contacts, the object tasks' peers)."""
     out: Path = Path("results/env_step")
     """Output path stem (.json and .md are written)."""
 
@@ -60,17 +62,17 @@ def measure(env, name: str, batch: int, steps: int) -> dict:
     }
 
 
-def brax_reacher():
+def brax_env(name: str):
     from brax import envs as brax_envs
 
-    return brax_envs.get_environment("reacher", backend="mjx")
+    return brax_envs.get_environment(name, backend="mjx")
 
 
 def main(args: Args) -> None:
     rows = []
     envs = [(args.env, make_env(args.env))]
     if args.brax_peer:
-        envs.append(("brax-reacher", brax_reacher()))
+        envs.append((f"brax-{args.brax_peer}", brax_env(args.brax_peer)))
     columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
     meta = {**provenance(), "steps": args.steps}
     for name, env in envs:

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
+# Steps: object-envstep, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
 # scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
@@ -68,6 +68,12 @@ EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid s
   "exp1_panda_mjxher experiments/exp1_panda_mjxher.toml")
 
 case $step in
+  object-envstep)  # the object tasks' env step beside brax's MJX ant (contacts), and the reach
+    # tasks' with the PyBullet-like motors; about 20 s of compile per size on an H100
+    run envstep-push 150 python benchmarks/env_step.py --env panda-push --brax-peer ant \
+      --batch-sizes 16 1024 8192 --out "$out/envstep-push"
+    run envstep-panda 80 python benchmarks/env_step.py --env panda-reach \
+      --batch-sizes 16 1024 8192 --out "$out/envstep-panda" ;;
   experiments)  # experiments 1 and 2, all seven programs at once
     experiments "${EXP_REACHER[@]}" "${EXP_PANDA[@]}" ;;
   exp-reacher)  # experiment 2: sparse MJX Reacher, final / k final / future, both variants
@@ -107,7 +113,7 @@ case $step in
     run report-analytic 240 python train.py report --env reacher-analytic --no-checkpoint \
       --out-dir "$out" --run-name report-analytic ;;
   envstep)  # env stepping, ours beside brax's reacher, 1k to 256k envs
-    run envstep-reacher 450 python benchmarks/env_step.py --env reacher --brax-peer \
+    run envstep-reacher 450 python benchmarks/env_step.py --env reacher --brax-peer reacher \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-reacher" ;;
   flags)  # XLA flags against the 16- and 1,024-env Reacher step, one process each
     for variant in default "command-buffers:$COMMAND_BUFFERS" \
@@ -166,14 +172,14 @@ case $step in
     # then each target's verdict from those files
     run target-report 80 python train.py report --env reacher-analytic --no-checkpoint \
       --out-dir "$out" --run-name target-report
-    run target-envstep 100 python benchmarks/env_step.py --env reacher-analytic --brax-peer \
+    run target-envstep 100 python benchmarks/env_step.py --env reacher-analytic --brax-peer reacher \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/target-envstep"
     run target-512-bfloat16 80 python benchmarks/train_throughput.py \
       --base.env reacher-analytic --base.hidden-dtype bfloat16 --runs 512 --epochs 1 \
       --out "$out/target-512-bfloat16"
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
-    for each in experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
+    for each in object-envstep experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
       scaling analytic envstep flags train-flags precision mjx-epoch kernels brax-sac \
       brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
