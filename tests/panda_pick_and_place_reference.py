@@ -1,0 +1,128 @@
+"""For the PandaPickAndPlace tests: a scripted picker, and episodes stepped by C MuJoCo."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+from panda_push_reference import jit
+
+from envs.panda_pick_and_place import FINGERS, N_ARM
+
+HOVER = 0.05  # m of the ee above the cube's centre before lowering (fingertips 7 mm below it)
+NEAR_XY = 0.006  # m: the ee over the cube's centre, to lower onto it
+AT_CUBE = 0.008  # m: the ee this close to the cube's centre, to close the fingers
+HOLDING = (0.03, 0.045)  # m: fingers closed on the cube (0.04 wide, less the contacts' give)
+# m: the cube's centre this close to the ee while held, in x and z; in y (the fingers'
+# axis) up to 2.5 cm: both finger motors push at their 170 N limit, so fingers and
+# cube slide together along it (one finger opens as the other closes)
+IN_HAND = 0.015
+IN_HAND_Y = 0.025
+CARRY_STEP = 0.03  # m per step at most while carrying (faster, the cube lags behind)
+CARRY_HEIGHT = 0.05  # m: the cube at least this high while far from the goal
+LOWER_STEP = 0.015  # m per step at most when lowering (faster, the arm overshoots)
+
+
+def scripted_action(obs: jax.Array) -> jax.Array:
+    """Open, move above the cube, lower, close, then carry it to the goal: `[..., 4]`.
+
+    Stateless, from the observation alone: with the cube between the fingers and the
+    fingers closed on it, carry it (the ee moves by the cube's displacement to the goal,
+    at most CARRY_STEP a step, lifted while far from the goal), squeezing; with the ee
+    at the cube's centre and the fingers open, close them; elsewhere open them, go to
+    HOVER over the cube and lower onto it.
+    """
+    ee, width, cube, goal = obs[..., 0:3], obs[..., 6:7], obs[..., 7:10], obs[..., 19:22]
+    offset = ee - cube
+    horizontal = jnp.linalg.norm(offset[..., :2], axis=-1, keepdims=True)
+    over = horizontal < NEAR_XY
+    at_cube = over & (jnp.abs(offset[..., 2:3]) < AT_CUBE)
+    closed_on_cube = (width > HOLDING[0]) & (width < HOLDING[1])
+    near = jnp.abs(offset) < jnp.array([IN_HAND, IN_HAND_Y, IN_HAND])
+    in_hand = closed_on_cube & jnp.all(near, axis=-1, keepdims=True)
+    # carry: lifted to CARRY_HEIGHT while more than 3 cm from the goal sideways
+    to_goal = goal - cube
+    far = jnp.linalg.norm(to_goal[..., :2], axis=-1, keepdims=True) > 0.03
+    lift = jnp.maximum(CARRY_HEIGHT - cube[..., 2:3], to_goal[..., 2:3])
+    carry = jnp.concatenate([to_goal[..., :2], jnp.where(far, lift, to_goal[..., 2:3])], axis=-1)
+    norm = jnp.maximum(jnp.linalg.norm(carry, axis=-1, keepdims=True), 1e-6)
+    carry = carry * jnp.minimum(1.0, CARRY_STEP / norm)
+    # approach: above the cube, then down to its centre once over it; low beside the
+    # cube, up first, so as not to knock it
+    height = jnp.where(over, cube[..., 2:3], cube[..., 2:3] + HOVER)
+    approach = jnp.concatenate([cube[..., :2], height], axis=-1) - ee
+    beside = ~over & (horizontal < 0.05) & (offset[..., 2:3] < HOVER - 0.01)
+    up = jnp.zeros_like(approach).at[..., 2].set(HOVER)
+    approach = jnp.where(beside, up, approach).at[..., 2].max(-LOWER_STEP)
+    move = jnp.where(in_hand, carry, jnp.where(at_cube, 0.0, approach))
+    grip = jnp.where(at_cube | in_hand, -1.0, 1.0)
+    return jnp.concatenate([jnp.clip(move / 0.05, -1.0, 1.0), grip], axis=-1)
+
+
+def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions=None, states=None):
+    """Observations `[T + 1, 22]` and actions `[T, 4]` of an episode from rest at `qpos`
+    (16), the physics stepped by C MuJoCo (float64) on the env's MjModel, the control
+    computed by the env's own JAX functions in JAX's precision: these `actions`, or the
+    scripted picker's. `states`: a dict to fill with every 2 ms state (qpos, qvel, ctrl,
+    the solver's warm start) before its step."""
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:], d.mocap_pos[0] = qpos, goal
+    mujoco.mj_forward(m, d)
+    arm_targets, arm_torques = jit(env._joint_targets), jit(env._motor_torques)
+    finger_targets, finger_forces = jit(env._finger_targets), jit(env._finger_forces)
+    observe, policy = jit(env._observation_of), jit(scripted_action)
+    dtype = jnp.zeros(()).dtype  # float64 with x64 on
+
+    def x(a):
+        return jnp.asarray(a, dtype)
+
+    out, taken = [np.asarray(observe(x(d.qpos), x(d.qvel), x(goal)))], []
+    for t in range(env.episode_length):
+        action = np.clip(policy(x(out[-1])) if actions is None else actions[t], -1.0, 1.0)
+        taken.append(np.asarray(action))
+        arm = arm_targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action[:-1]))
+        fingers = finger_targets(x(d.qpos[FINGERS]), x(action[-1]))
+        for _ in range(env.n_substeps):
+            d.ctrl[:N_ARM] = arm_torques(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), arm)
+            d.ctrl[N_ARM:] = finger_forces(x(d.qpos[FINGERS]), x(d.qvel[FINGERS]), fingers)
+            if states is not None:
+                for name in ("qpos", "qvel", "ctrl", "qacc_warmstart"):
+                    states.setdefault(name, []).append(getattr(d, name).copy())
+            mujoco.mj_step(m, d)
+        out.append(np.asarray(observe(x(d.qpos), x(d.qvel), x(goal))))
+    return np.stack(out), np.stack(taken)
+
+
+def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
+    """From each state, one mj_step (C) and one mjx.step (in JAX's precision): the
+    largest differences after it of the cube's position (m), the arm's joint angles
+    (rad) and the fingers' positions (m), one per state."""
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    names = ("qpos", "qvel", "ctrl", "qacc_warmstart")
+    c_qpos = []
+    for i in range(len(states["qpos"])):
+        for name in names:
+            getattr(d, name)[:] = states[name][i]
+        d.mocap_pos[0] = goal
+        mujoco.mj_step(m, d)
+        c_qpos.append(d.qpos.copy())
+    c_qpos = np.stack(c_qpos)
+    dtype = jnp.zeros(()).dtype
+
+    def mjx_step(qpos, qvel, ctrl, warm):
+        data = mjx.make_data(env.model).replace(
+            qpos=qpos, qvel=qvel, ctrl=ctrl, qacc_warmstart=warm,
+            mocap_pos=jnp.asarray(goal, dtype)[None],
+        )  # fmt: skip
+        return mjx.step(env.model, data).qpos
+
+    batch = (jnp.asarray(np.stack(states[k]), dtype) for k in names)
+    error = np.abs(np.asarray(jit(jax.vmap(mjx_step))(*batch)) - c_qpos)
+    start = env._object_qpos
+    return {
+        "cube": error[:, start : start + 3].max(-1),
+        "arm": error[:, :N_ARM].max(-1),
+        "fingers": error[:, FINGERS].max(-1),
+    }
