@@ -72,8 +72,13 @@ class PandaPickAndPlace(PandaPush):
         return super().action_size + 1
 
     def reset(self, rng: jax.Array) -> State:
-        # panda-gym draws the goal first (three uniforms, then the table's coin), then
-        # the object.
+        goal, object_pos = self.sample_task(rng)
+        return self.reset_to(self._neutral, goal, object_pos)
+
+    def sample_task(self, rng: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """The goal (3) and the cube's position (3) of a reset, as pick_and_place.py
+        draws them: the goal first (three uniforms, then the table's coin), then the
+        object."""
         goal_key, table_key, object_key = jax.random.split(rng, 3)
         low, high = jnp.asarray(self.goal_low), jnp.asarray(self.goal_high)
         goal = jax.random.uniform(goal_key, (3,), minval=low, maxval=high)
@@ -82,7 +87,7 @@ class PandaPickAndPlace(PandaPush):
         xy = jax.random.uniform(
             object_key, (2,), minval=jnp.asarray(self.obj_low), maxval=jnp.asarray(self.obj_high)
         )
-        return self.reset_to(self._neutral, goal, jnp.append(xy, self.object_size / 2))
+        return goal, jnp.append(xy, self.object_size / 2)
 
     def reset_to(
         self,

@@ -1,0 +1,252 @@
+"""PandaPickAndPlace: panda-gym's PickAndPlace in MJX: model, resets, solvability, C vs MJX.
+
+One scripted MJX rollout program is compiled (64 episodes, their resets included); the
+C-vs-MJX checks compile one vmapped mjx.step, and the float64 check its own in a fresh
+process (x64 is process-wide). Resets' draws are checked on `sample_task` alone, which
+compiles in a second.
+"""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from fresh_process import run_script
+from panda_pick_and_place_reference import c_episode, one_step_errors, scripted_action
+from panda_push_reference import jit
+
+from envs.panda import MODEL_PATH as REACH_MODEL_PATH
+from envs.panda import NEUTRAL
+from envs.panda_pick_and_place import N_ARM, PandaPickAndPlace
+
+EPISODES = 64
+HALF_RANGE = 0.15  # pick_and_place.py: goal_xy_range = obj_xy_range = 0.3, centred on (0, 0)
+# Observation slices (panda-gym's order): ee, ee velocity, finger width, object, euler,
+# v, omega, goal.
+EE, WIDTH, OBJECT, GOAL = slice(0, 3), 6, slice(7, 10), slice(19, 22)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return PandaPickAndPlace()
+
+
+def rollout(env, keys):
+    """The scripted picker over a batch of episodes: reset observations, the
+    observations after each step `[B, T, 22]`, the actions `[B, T, 4]`."""
+    state = jax.vmap(env.reset)(keys)
+
+    def body(state, _):
+        action = scripted_action(state.obs)
+        state = jax.vmap(env.step)(state, action)
+        return state, (state.obs, action)
+
+    _, (obs, actions) = jax.lax.scan(body, state, None, env.episode_length)
+    return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
+
+
+def episode_keys():
+    return jax.random.split(jax.random.PRNGKey(0), EPISODES)
+
+
+@pytest.fixture(scope="module")
+def scripted(env):
+    return tuple(np.asarray(x) for x in jit(lambda k: rollout(env, k))(episode_keys()))
+
+
+def start_qpos(obs0):
+    """The model's qpos at a reset with this observation: neutral arm, fingers closed."""
+    return np.concatenate([NEUTRAL, [0.0, 0.0], obs0[OBJECT], [1.0, 0.0, 0.0, 0.0]])
+
+
+def test_model_is_panda_push_arm_with_free_fingers(env):
+    """The arm is panda.xml's; hand and fingers at width 0 are its welded hand (mass,
+    centre of mass, inertia, at the neutral pose); fingers 0-0.04 m with 170 N motors."""
+    reach, ours = mujoco.MjModel.from_xml_path(str(REACH_MODEL_PATH)), env.mj_model
+    for name in ["link0", *(f"link{i}" for i in range(1, 8))]:
+        a, b = reach.body(name), ours.body(name)
+        for field in ("pos", "quat", "mass", "inertia", "ipos", "iquat"):
+            np.testing.assert_allclose(getattr(a, field), getattr(b, field), err_msg=name)
+    np.testing.assert_allclose(reach.body("hand").pos, ours.body("hand").pos)
+    np.testing.assert_allclose(reach.body("hand").quat, ours.body("hand").quat)
+    d_reach, d_ours = mujoco.MjData(reach), mujoco.MjData(ours)
+    d_reach.qpos[:] = NEUTRAL
+    d_ours.qpos[:] = start_qpos(np.zeros(22))
+    mujoco.mj_forward(reach, d_reach)
+    mujoco.mj_forward(ours, d_ours)
+
+    def world_inertia(m, d, bodies):
+        """Mass, centre of mass, inertia about it (world axes) of these bodies together."""
+        mass = sum(m.body_mass[b] for b in bodies)
+        com = sum(m.body_mass[b] * d.xipos[b] for b in bodies) / mass
+        inertia = np.zeros((3, 3))
+        for b in bodies:
+            rot, r = d.ximat[b].reshape(3, 3), d.xipos[b] - com
+            inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T
+            inertia += m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+        return mass, com, inertia
+
+    hand = [ours.body(n).id for n in ("hand", "left_finger", "right_finger")]
+    expected = world_inertia(reach, d_reach, [reach.body("hand").id])
+    mass, com, inertia = world_inertia(ours, d_ours, hand)
+    # panda.xml rounds the welded hand's centre of mass to 0.1 mm, its inertia to 6 digits
+    np.testing.assert_allclose(mass, expected[0], rtol=1e-12)
+    np.testing.assert_allclose(com, expected[1], atol=1e-5)
+    np.testing.assert_allclose(inertia, expected[2], rtol=1e-4, atol=1e-8)
+    np.testing.assert_allclose(reach.jnt_range, ours.jnt_range[:N_ARM])
+    np.testing.assert_allclose(ours.jnt_range[N_ARM : N_ARM + 2], [[0.0, 0.04]] * 2)
+    for field in ("actuator_ctrlrange", "actuator_gainprm", "actuator_biasprm"):
+        np.testing.assert_allclose(getattr(reach, field), getattr(ours, field)[: reach.nu])
+    np.testing.assert_allclose(ours.actuator_ctrlrange[N_ARM:], [[-170.0, 170.0]] * 2)
+    np.testing.assert_allclose(reach.site("grasp").pos, ours.site("grasp").pos)
+    assert ours.opt.timestep == reach.opt.timestep
+    assert env.observation_size == 22 and env.action_size == 4
+    assert PandaPickAndPlace(control="joints").action_size == 8
+
+
+def test_sample_task_is_panda_gyms(env):
+    """100,000 draws: the cube at (0, 0, 0.02) + U([-0.15, 0.15]^2 x {0}); the goal at
+    (0, 0, 0.02) + U([-0.15, 0.15]^2 x [0, 0.2]), on the table (z = 0.02) 30% of the
+    time (pick_and_place.py _sample_goal, _sample_object)."""
+    keys = jax.random.split(jax.random.PRNGKey(1), 100_000)
+    goal, cube = (np.asarray(x) for x in jax.jit(jax.vmap(env.sample_task))(keys))
+    for xy in (goal[:, :2], cube[:, :2]):
+        assert np.all(np.abs(xy) <= HALF_RANGE)
+        # the extremes lie within ~3e-6 of the edges; the mean's standard error 2.7e-4
+        np.testing.assert_allclose(xy.min(0), -HALF_RANGE, atol=1e-4)
+        np.testing.assert_allclose(xy.max(0), HALF_RANGE, atol=1e-4)
+        np.testing.assert_allclose(xy.mean(0), 0.0, atol=1.5e-3)
+    np.testing.assert_array_equal(cube[:, 2], np.float32(0.02))
+    on_table = goal[:, 2] == np.float32(0.02)
+    air = goal[~on_table, 2]
+    print(f"goal on the table {on_table.mean():.4f}; in the air z min {air.min():.5f}, "
+          f"max {air.max():.5f}, mean {air.mean():.5f}")  # fmt: skip
+    # binomial standard error 1.4e-3
+    assert abs(on_table.mean() - 0.3) < 0.01
+    assert np.all((air > 0.02) & (air <= 0.22))
+    # 70,000 uniform draws on [0.02, 0.22]: mean's standard error 2.2e-4
+    assert abs(air.mean() - 0.12) < 1.5e-3 and air.min() < 0.0201 and air.max() > 0.2199
+    assert abs(np.mean(air < 0.12) - 0.5) < 0.01
+    # goal and object drawn independently
+    assert abs(np.corrcoef(goal[:, 0], cube[:, 0])[0, 1]) < 0.02
+
+
+def test_reset_state(env, scripted):
+    """The rollout's resets: sample_task's goal and cube for the same keys; the cube at
+    rest and upright, the fingers closed, the ee at the neutral pose's."""
+    obs0 = scripted[0]
+    goal, cube = (np.asarray(x) for x in jax.jit(jax.vmap(env.sample_task))(episode_keys()))
+    assert obs0.shape == (EPISODES, 22)
+    np.testing.assert_allclose(obs0[:, GOAL], goal, atol=1e-7)
+    np.testing.assert_allclose(obs0[:, OBJECT], cube, atol=1e-7)
+    np.testing.assert_allclose(obs0[:, 10:19], 0.0, atol=1e-6)  # euler, velocities
+    np.testing.assert_allclose(obs0[:, WIDTH], 0.0, atol=1e-7)
+    np.testing.assert_allclose(obs0[:, EE], [[0.0384, 0.0, 0.1974]] * EPISODES, atol=1e-4)
+    np.testing.assert_allclose(obs0[:, 3:6], 0.0, atol=1e-6)
+
+
+def test_goal_interface(env, scripted):
+    obs = jnp.asarray(scripted[1][:8, 10])
+    goal = jnp.asarray(scripted[1][8:16, 10, GOAL])
+    relabelled = env.replace_goal(obs, goal)
+    np.testing.assert_array_equal(env.desired_goal(relabelled), goal)
+    np.testing.assert_array_equal(env.achieved_goal(relabelled), obs[:, OBJECT])
+    np.testing.assert_array_equal(relabelled[:, :19], obs[:, :19])
+    at_goal = env.replace_goal(obs, obs[:, OBJECT] + 0.04 * jnp.array([0.0, 0.0, 1.0]))
+    reward = env.reward(env.achieved_goal(at_goal), env.desired_goal(at_goal))
+    np.testing.assert_array_equal(reward, 0.0)  # 0.04 < 0.05
+    far = env.replace_goal(obs, obs[:, OBJECT] + 0.06)
+    np.testing.assert_array_equal(env.reward(far[:, OBJECT], far[:, GOAL]), -1.0)
+    dense = env.reward(far[:, OBJECT], far[:, GOAL], dense=True)
+    np.testing.assert_allclose(dense, -0.06 * np.sqrt(3), rtol=1e-5)
+
+
+def test_scripted_picker_solves_the_task(scripted):
+    """Open, over the cube, down, close, carry it to the goal: the task is solvable as
+    defined, goals in the air included (the cube is lifted and held there)."""
+    obs0, obs, actions = scripted
+    final = np.linalg.norm(obs[:, -1, OBJECT] - obs[:, -1, GOAL], axis=-1)
+    air = obs0[:, GOAL][:, 2] > 0.03
+    success = final < 0.05
+    print(f"scripted: {success.mean():.1%} of {EPISODES}; goals in the air "
+          f"{success[air].sum()} of {air.sum()}, on the table {success[~air].sum()} of "
+          f"{(~air).sum()}")  # fmt: skip
+    assert success.mean() >= 0.9 and success[air].mean() >= 0.85
+    # the cube was lifted in the air episodes: held above the table, not pushed
+    assert np.all(obs[air][success[air], -1, 9] > 0.03)
+    # the fingers: opened to both range ends, closed on the cube at about its width,
+    # never outside 0-0.08 m
+    width = obs[:, :, WIDTH]
+    assert width.max() < 0.0805 and width.min() > -5e-4
+    assert np.all(width.max(1) > 0.079)
+    lifted = (actions[:, :, 3] < 0) & (obs[:, :, 9] > 0.03)
+    print(f"width, cube lifted: {np.quantile(width[lifted], [0, 0.5, 1])}")
+    assert np.all(np.abs(width[lifted] - 0.04) < 0.002)
+    assert np.all(obs[:, :, 2] > -0.01)  # the ee: the fingers on the table hold it up
+
+
+@pytest.fixture(scope="module")
+def c_replay(env, scripted):
+    """Episode 0's MJX actions replayed with C MuJoCo stepping the physics (float64):
+    its observations and every 2 ms state."""
+    obs0, _, actions = scripted
+    states = {}
+    c_obs, _ = c_episode(env, start_qpos(obs0[0]), obs0[0, GOAL], actions[0], states)
+    return c_obs, states
+
+
+def test_c_mujoco_replays_mjx_episode(scripted, c_replay):
+    """MJX's 50 steps of a pick and place, replayed in C MuJoCo: the ee, the fingers and
+    the cube follow MJX's (the fingers grip and hold the cube in both)."""
+    _, obs, _ = scripted
+    c_obs = c_replay[0][1:]
+    ee = np.abs(c_obs[:, EE] - obs[0, :, EE]).max()
+    width = np.abs(c_obs[:, WIDTH] - obs[0, :, WIDTH]).max()
+    cube = np.abs(c_obs[:, OBJECT] - obs[0, :, OBJECT]).max(-1)
+    print(f"|C - MJX| over the episode: ee {ee:.2e} m, width {width:.2e} m, cube max "
+          f"{cube.max():.2e} m, at the end {cube[-1]:.2e} m")  # fmt: skip
+    assert ee < 5e-3 and width < 5e-3 and cube.max() < 1e-2
+    np.testing.assert_array_less(
+        np.linalg.norm(c_obs[-1, OBJECT] - c_obs[-1, GOAL]), 0.05
+    )  # C's cube is at the goal too
+
+
+def quantiles(errors):
+    return np.quantile(errors, [0.5, 0.99, 1.0])
+
+
+def test_one_mjx_step_is_c_mujocos_float32(env, scripted, c_replay):
+    """From each of the replayed episode's 1,000 states, one 2 ms step: MJX (float32)
+    and C (float64)."""
+    errors = one_step_errors(env, c_replay[1], scripted[0][0, GOAL])
+    cube, arm, fingers = (quantiles(errors[k]) for k in ("cube", "arm", "fingers"))
+    print(f"float32 one step: median / p99 / max: cube {cube} m, arm {arm} rad, "
+          f"fingers {fingers} m")  # fmt: skip
+    assert cube[0] < 1e-7 and cube[1] < 1e-5 and cube[2] < 2e-4
+    assert arm[2] < 1e-4 and fingers[2] < 1e-4
+
+
+F64_SCRIPT = """
+import json, sys
+import numpy as np
+sys.path.insert(0, "tests")
+from panda_pick_and_place_reference import one_step_errors
+from envs.panda_pick_and_place import PandaPickAndPlace
+states = dict(np.load(sys.argv[1]))
+errors = one_step_errors(PandaPickAndPlace(), states, states.pop("goal"))
+print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in errors.items()}))
+"""
+
+
+def test_one_mjx_step_is_c_mujocos_float64(scripted, c_replay, tmp_path):
+    """The same with x64 on: the same C states and steps, MJX in float64."""
+    path = tmp_path / "states.npz"
+    np.savez(path, goal=scripted[0][0, GOAL], **c_replay[1])
+    errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
+    print(f"float64 one step: median / p99 / max: cube {errors['cube']} m, arm "
+          f"{errors['arm']} rad, fingers {errors['fingers']} m")  # fmt: skip
+    cube, arm, fingers = errors["cube"], errors["arm"], errors["fingers"]
+    # not 0 as in panda-push: with the cube in the fingers most of the episode, the
+    # solver runs every step and stops at its tolerance by its own path in each
+    assert cube[0] < 1e-8 and cube[1] < 1e-6 and cube[2] < 1e-5
+    assert arm[2] < 1e-4 and fingers[2] < 1e-5
