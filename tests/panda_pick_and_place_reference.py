@@ -1,5 +1,11 @@
 """For the PandaPickAndPlace tests: a scripted picker, and episodes stepped by C MuJoCo."""
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -8,6 +14,8 @@ from mujoco import mjx
 from panda_push_reference import jit
 
 from envs.panda_pick_and_place import FINGERS, N_ARM
+
+ROOT = Path(__file__).resolve().parents[1]
 
 HOVER = 0.05  # m of the ee above the cube's centre before lowering (fingertips 7 mm below it)
 NEAR_XY = 0.006  # m: the ee over the cube's centre, to lower onto it
@@ -69,8 +77,15 @@ def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions=None, states=None
     d = mujoco.MjData(m)
     d.qpos[:], d.mocap_pos[0] = qpos, goal
     mujoco.mj_forward(m, d)
-    arm_targets, arm_torques = jit(env._joint_targets), jit(env._motor_torques)
-    finger_targets, finger_forces = jit(env._finger_targets), jit(env._finger_forces)
+    arm_targets, finger_targets = jit(env._joint_targets), jit(env._finger_targets)
+
+    @jit
+    def control(qpos, qvel, arm, fingers):
+        """One 2 ms step's ctrl: the arm's motor torques and the fingers' forces."""
+        torques = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], arm)
+        forces = env._finger_forces(qpos[FINGERS], qvel[FINGERS], fingers)
+        return jnp.concatenate([torques, forces])
+
     observe, policy = jit(env._observation_of), jit(scripted_action)
     dtype = jnp.zeros(()).dtype  # float64 with x64 on
 
@@ -84,8 +99,7 @@ def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions=None, states=None
         arm = arm_targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action[:-1]))
         fingers = finger_targets(x(d.qpos[FINGERS]), x(action[-1]))
         for _ in range(env.n_substeps):
-            d.ctrl[:N_ARM] = arm_torques(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), arm)
-            d.ctrl[N_ARM:] = finger_forces(x(d.qpos[FINGERS]), x(d.qvel[FINGERS]), fingers)
+            d.ctrl[:] = control(x(d.qpos), x(d.qvel), arm, fingers)
             if states is not None:
                 for name in ("qpos", "qvel", "ctrl", "qacc_warmstart"):
                     states.setdefault(name, []).append(getattr(d, name).copy())
@@ -126,3 +140,19 @@ def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
         "arm": error[:, :N_ARM].max(-1),
         "fingers": error[:, FINGERS].max(-1),
     }
+
+
+def start_script(script: str, *args, **env_vars: str) -> subprocess.Popen:
+    """`fresh_process.run_script`, started: the script runs while the caller works on."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **env_vars}
+    return subprocess.Popen(
+        [sys.executable, "-c", script, *map(str, args)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+    )  # fmt: skip
+
+
+def finish_script(process: subprocess.Popen):
+    """The started script's last stdout line, parsed as JSON; fails with its stderr."""
+    out, err = process.communicate()
+    assert process.returncode == 0, err
+    return json.loads(out.strip().splitlines()[-1])

@@ -11,8 +11,13 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from fresh_process import run_script
-from panda_pick_and_place_reference import c_episode, one_step_errors, scripted_action
+from panda_pick_and_place_reference import (
+    c_episode,
+    finish_script,
+    one_step_errors,
+    scripted_action,
+    start_script,
+)
 from panda_push_reference import jit
 
 from envs.panda import MODEL_PATH as REACH_MODEL_PATH
@@ -215,17 +220,6 @@ def quantiles(errors):
     return np.quantile(errors, [0.5, 0.99, 1.0])
 
 
-def test_one_mjx_step_is_c_mujocos_float32(env, scripted, c_replay):
-    """From each of the replayed episode's 1,000 states, one 2 ms step: MJX (float32)
-    and C (float64)."""
-    errors = one_step_errors(env, c_replay[1], scripted[0][0, GOAL])
-    cube, arm, fingers = (quantiles(errors[k]) for k in ("cube", "arm", "fingers"))
-    print(f"float32 one step: median / p99 / max: cube {cube} m, arm {arm} rad, "
-          f"fingers {fingers} m")  # fmt: skip
-    assert cube[0] < 1e-7 and cube[1] < 1e-5 and cube[2] < 2e-4
-    assert arm[2] < 1e-4 and fingers[2] < 1e-4
-
-
 F64_SCRIPT = """
 import json, sys
 import numpy as np
@@ -238,13 +232,23 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-def test_one_mjx_step_is_c_mujocos_float64(scripted, c_replay, tmp_path):
-    """The same with x64 on: the same C states and steps, MJX in float64."""
+def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
+    """From each of the replayed episode's 1,000 states, one 2 ms step: MJX and C
+    (float64), MJX in float32 here and in float64 in a fresh process (x64 on), which
+    runs meanwhile."""
+    goal = scripted[0][0, GOAL]
     path = tmp_path / "states.npz"
-    np.savez(path, goal=scripted[0][0, GOAL], **c_replay[1])
-    errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
+    np.savez(path, goal=goal, **c_replay[1])
+    float64 = start_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
+    errors = one_step_errors(env, c_replay[1], goal)
+    cube, arm, fingers = (quantiles(errors[k]) for k in ("cube", "arm", "fingers"))
+    print(f"float32 one step: median / p99 / max: cube {cube} m, arm {arm} rad, "
+          f"fingers {fingers} m")  # fmt: skip
+    errors = finish_script(float64)
     print(f"float64 one step: median / p99 / max: cube {errors['cube']} m, arm "
           f"{errors['arm']} rad, fingers {errors['fingers']} m")  # fmt: skip
+    assert cube[0] < 1e-7 and cube[1] < 1e-5 and cube[2] < 2e-4
+    assert arm[2] < 1e-4 and fingers[2] < 1e-4
     cube, arm, fingers = errors["cube"], errors["arm"], errors["fingers"]
     # not 0 as in panda-push: with the cube in the fingers most of the episode, the
     # solver runs every step and stops at its tolerance by its own path in each
