@@ -1,0 +1,268 @@
+"""For the PandaSlide tests: a scripted striker, and episodes stepped by C MuJoCo."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+from panda_push_reference import jit
+
+from envs.panda_push import N_ARM
+from envs.panda_slide import DAMPING_K1, DAMPING_K2
+
+FRICTION = 0.02  # puck-table: Bullet's product of the puck's 0.04 and the table's 0.5
+G = 9.81
+STEP = 0.04  # s per env step (20 x 2 ms)
+CONTACT = 0.0405  # m from the puck's centre to the fingers' capsule axis at contact
+CAP_OFFSET = 0.0095  # the capsule's half length: its axis ends at world y +- this from the ee
+GAP = 0.001  # m between the fingers and the puck before a strike
+STRIKE_HEIGHT = 0.012  # ee z: the capsule's axis (3.3 mm above the ee) at the puck's middle
+CLEAR_HEIGHT = 0.07  # above the puck (top at 0.03), the fingers 7 mm below the ee
+# The puck's speed after a strike of s m (the ee target s ahead) from rest GAP behind
+# it: calibrate_strike in C MuJoCo (float64), the mean of three strikes (0, -18 and 45
+# degrees from x, from different puck positions), which spread by +-5% (the arm's
+# response differs with direction and pose); 0.05 m extrapolated.
+STRIKE_S = (0.0, 0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05)
+STRIKE_V = (0.0, 0.068, 0.177, 0.323, 0.459, 0.557, 0.663, 0.785, 0.902, 1.1)
+STRIKE_TRAVEL = 0.026  # s: the puck's travel within the strike's step over its speed after it
+# The striker waits at the strike point until the strike needs this speed: the later the
+# strike, the less a speed error moves the puck's final position.
+STRIKE_SPEED = 0.7
+FIRST_FRACTION = 0.87
+
+
+def slide_table(v_max=2.5, n_v=251, n_steps=60, substeps=20) -> tuple[np.ndarray, np.ndarray]:
+    """Distance a free puck slides after n env steps `[n_v, n_steps + 1]` from each
+    start speed `[n_v]`: friction mu g and Bullet's damping (K1 + K2 v) v, 2 ms steps."""
+    speeds = np.linspace(0.0, v_max, n_v)
+    v, x = speeds.copy(), np.zeros(n_v)
+    out = [x.copy()]
+    for _ in range(n_steps):
+        for _ in range(substeps):
+            a = FRICTION * G + (DAMPING_K1 + DAMPING_K2 * v) * v
+            v_new = np.maximum(v - 0.002 * a, 0.0)
+            x += 0.002 * v_new
+            v = v_new
+        out.append(x.copy())
+    return speeds, np.stack(out, axis=1)
+
+
+SPEEDS, SLID = (jnp.asarray(a, jnp.float32) for a in slide_table())
+
+
+def needed_speed(distance: jax.Array, steps_left: jax.Array) -> jax.Array:
+    """The start speed at which a puck is at `distance` after `steps_left` steps, or
+    stops there if it can in that time (the smaller of the two)."""
+    column = jnp.take(SLID, jnp.clip(steps_left, 0, SLID.shape[1] - 1), axis=1)
+    return jnp.interp(distance, column, SPEEDS)
+
+
+def strike_distance(speed: jax.Array) -> jax.Array:
+    """The strike (m of ee target ahead) that sends the puck off at `speed`."""
+    return jnp.interp(speed, jnp.asarray(STRIKE_V), jnp.asarray(STRIKE_S))
+
+
+def contact_normal(ee_xy: jax.Array, puck_xy: jax.Array) -> jax.Array:
+    """The direction in which the fingers' capsule (its axis along world y, half length
+    CAP_OFFSET, centred at the ee) pushes the puck: from the axis' nearest point."""
+    nearest = ee_xy.at[..., 1].add(
+        jnp.clip(puck_xy[..., 1] - ee_xy[..., 1], -CAP_OFFSET, CAP_OFFSET)
+    )
+    offset = puck_xy - nearest
+    return offset / jnp.maximum(jnp.linalg.norm(offset, axis=-1, keepdims=True), 1e-6)
+
+
+def _strike_point(obs: jax.Array):
+    """Unit direction puck to goal `[..., 2]`, its distance `[..., 1]`, and where the ee
+    stands to strike along it `[..., 2]`: the capsule's nearest axis point on the
+    puck-goal line, CONTACT + GAP behind the puck's centre (the strike's direction is
+    the contact normal)."""
+    puck, goal = obs[..., 6:8], obs[..., 18:20]
+    distance = jnp.linalg.norm(goal - puck, axis=-1, keepdims=True)
+    u = (goal - puck) / jnp.maximum(distance, 1e-6)
+    behind = puck - (CONTACT + GAP) * u
+    return u, distance, behind.at[..., 1:2].add(-jnp.sign(u[..., 1:2]) * CAP_OFFSET)
+
+
+def ready_to_strike(obs: jax.Array) -> jax.Array:
+    """The ee still at the strike point and height, the puck at rest on the table."""
+    _, _, behind = _strike_point(obs)
+    error = jnp.linalg.norm(obs[..., 0:2] - behind, axis=-1, keepdims=True)
+    low = jnp.abs(obs[..., 2:3] - STRIKE_HEIGHT) < 0.004
+    ee_still = jnp.linalg.norm(obs[..., 3:6], axis=-1, keepdims=True) < 0.02
+    puck_still = jnp.linalg.norm(obs[..., 12:15], axis=-1, keepdims=True) < 0.01
+    return low & ee_still & puck_still & (error < 0.0015) & (obs[..., 8:9] < 0.016)
+
+
+def scripted_action(obs: jax.Array, t: jax.Array) -> jax.Array:
+    """Move behind the puck (seen from the goal), lower, strike it toward the goal with
+    the speed that brings it there by the episode's end (step `t` of 50): `[..., 3]`.
+    While the puck moves (or lies within 1.5 cm of the goal) the ee lifts away."""
+    ee, puck = obs[..., 0:3], obs[..., 6:9]
+    u, distance, behind = _strike_point(obs)
+    error = jnp.linalg.norm(ee[..., :2] - behind, axis=-1, keepdims=True)
+    moving = jnp.linalg.norm(obs[..., 12:14], axis=-1, keepdims=True) > 0.02
+    # the strike: the speed for the steps left after this one, less what the puck
+    # travels within the strike's own step
+    steps_left = 49 - jnp.asarray(t)
+    speed = needed_speed(distance[..., 0], steps_left)
+    speed = needed_speed(distance[..., 0] - STRIKE_TRAVEL * speed, steps_left)[..., None]
+    # The arm's response to a strike differs with its pose by +-15%: strike first for
+    # FIRST_FRACTION of the speed, then top it up in the next step, the strike scaled by
+    # the response that the first one showed.
+    along = jnp.sum(obs[..., 12:14] * u, axis=-1, keepdims=True)
+    response = along / (FIRST_FRACTION * speed)
+    first = strike_distance(FIRST_FRACTION * speed)
+    # from the moving ee the strike adds to its speed (measured in C: within ~10%)
+    ee_along = jnp.sum(obs[..., 3:5] * u, axis=-1, keepdims=True)
+    top_up = strike_distance((speed - ee_along) / jnp.maximum(response, 0.5))
+    gap = jnp.sum((puck[..., :2] - ee[..., :2]) * u, axis=-1, keepdims=True)
+    topping = (
+        (along > 0.5 * FIRST_FRACTION * speed)
+        & (along < 0.97 * speed)
+        & (gap < CONTACT + 0.03)
+        & (ee[..., 2:3] < STRIKE_HEIGHT + 0.005)
+    )
+    size = jnp.where(topping, top_up, first)
+    strike = jnp.concatenate([ee[..., :2] + size * u, jnp.full_like(distance, STRIKE_HEIGHT)], -1)
+    # the approach: above the strike point, then down onto it; away from the puck low
+    near_puck = jnp.linalg.norm(ee[..., :2] - puck[..., :2], axis=-1, keepdims=True) < 0.075
+    above = error < 0.01
+    height = jnp.where(above, STRIKE_HEIGHT, CLEAR_HEIGHT)
+    height = jnp.where(near_puck | above, height, jnp.maximum(STRIKE_HEIGHT, 0.04))
+    approach = jnp.concatenate([behind, height], axis=-1)
+    up = jnp.concatenate([ee[..., :2], jnp.full_like(distance, CLEAR_HEIGHT)], axis=-1)
+    # low by the puck but not above the strike point: up first, so as not to knock it
+    lift = near_puck & ~above & (ee[..., 2:3] < CLEAR_HEIGHT - 0.03)
+    late = needed_speed(distance[..., 0], steps_left - 1)[..., None] > STRIKE_SPEED
+    strike_now = ready_to_strike(obs) & (late | (steps_left < 2))
+    target = jnp.where(strike_now, strike, jnp.where(lift, up, approach))
+    target = jnp.where(moving | (distance < 0.015), up, target)
+    target = jnp.where(topping, strike, target)
+    move = target - ee
+    # lowering: at most 3 cm per step, 1.5 cm near the table (else the arm overshoots)
+    move = move.at[..., 2].max(jnp.where(ee[..., 2] < 0.05, -0.015, -0.03))
+    return jnp.clip(move / 0.05, -1.0, 1.0)
+
+
+class CSim:
+    """An episode's physics in C MuJoCo (float64) on the env's MjModel, the control,
+    damping and table plane computed by the env's own JAX functions."""
+
+    def __init__(self, env):
+        self.env, self.m = env, env.mj_model
+        self.d = mujoco.MjData(self.m)
+        self._targets, self._observe = jit(env._joint_targets), jit(env._observation_of)
+
+        def inputs(qpos, qvel, target):
+            ctrl = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], target)
+            return ctrl, env._damping(qpos, qvel), env._table_top(qpos)
+
+        self._inputs = jit(inputs)
+        self.dtype = jnp.zeros(()).dtype  # float64 with x64 on
+
+    def reset(self, qpos: np.ndarray, goal: np.ndarray):
+        self.d = mujoco.MjData(self.m)
+        self.d.qpos[:], self.d.mocap_pos[0] = qpos, goal
+        self.d.mocap_pos[1] = np.asarray(self.env._table_top(self._x(self.d.qpos)))
+        mujoco.mj_forward(self.m, self.d)
+
+    def _x(self, a):
+        return jnp.asarray(a, self.dtype)
+
+    def obs(self) -> np.ndarray:
+        d = self.d
+        return np.asarray(self._observe(self._x(d.qpos), self._x(d.qvel), self._x(d.mocap_pos[0])))
+
+    def step(self, action, record=None):
+        """One env step (20 substeps); `record`: a dict of lists that gets each 2 ms
+        step's inputs (qpos, qvel, ctrl, xfrc_applied, mocap_pos, warm start)."""
+        d, x = self.d, self._x
+        target = self._targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action))
+        for _ in range(self.env.n_substeps):
+            ctrl, applied, table = self._inputs(x(d.qpos), x(d.qvel), target)
+            d.ctrl[:], d.xfrc_applied[:], d.mocap_pos[1] = ctrl, applied, table
+            if record is not None:
+                for name, values in record.items():
+                    values.append(getattr(d, name).copy())
+            mujoco.mj_step(self.m, d)
+
+
+STATE_FIELDS = ("qpos", "qvel", "ctrl", "xfrc_applied", "mocap_pos", "qacc_warmstart")
+
+
+def c_scripted_episode(env, qpos: np.ndarray, goal: np.ndarray, record=False):
+    """The scripted striker's episode from rest at `qpos` (14) in C MuJoCo: observations
+    `[T + 1, 21]`, and with `record` every 2 ms step's state `[T x 20, ...]`."""
+    sim, policy = CSim(env), jit(scripted_action)
+    sim.reset(qpos, goal)
+    states = {name: [] for name in STATE_FIELDS} if record else None
+    out = [sim.obs()]
+    for t in range(env.episode_length):
+        sim.step(np.asarray(policy(jnp.asarray(out[-1]), t)), states)
+        out.append(sim.obs())
+    if record:
+        states = {name: np.stack(values) for name, values in states.items()}
+    return np.stack(out), states
+
+
+def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Observations `[T + 1, 21]` of the episode from rest at `qpos` under `actions`."""
+    sim = CSim(env)
+    sim.reset(qpos, goal)
+    out = [sim.obs()]
+    for action in actions:
+        sim.step(action)
+        out.append(sim.obs())
+    return np.stack(out)
+
+
+def one_step_errors(env, states: dict) -> dict:
+    """From each recorded state, one mj_step (C) and one mjx.step (in JAX's precision):
+    the largest differences of the puck's position (m) and the arm's angles (rad)."""
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    c_qpos = []
+    for i in range(len(states["qpos"])):
+        for name, values in states.items():
+            getattr(d, name)[:] = values[i]
+        mujoco.mj_step(m, d)
+        c_qpos.append(d.qpos.copy())
+    c_qpos = np.stack(c_qpos)
+    dtype = jnp.zeros(()).dtype
+
+    def mjx_step(*values):
+        data = mjx.make_data(env.model).replace(**dict(zip(STATE_FIELDS, values, strict=True)))
+        return mjx.step(env.model, data).qpos
+
+    inputs = (jnp.asarray(states[k], dtype) for k in STATE_FIELDS)
+    mjx_qpos = np.asarray(jit(jax.vmap(mjx_step))(*inputs))
+    error = np.abs(mjx_qpos - c_qpos)
+    start = env._object_qpos
+    return {"puck": error[:, start : start + 3].max(-1), "arm": error[:, :N_ARM].max(-1)}
+
+
+def calibrate_strike(env, qpos, goal, strikes=STRIKE_S, settle=8):
+    """The puck's speed and travel after one strike of each size (m), struck from where
+    the scripted striker stands ready, `settle` steps after it first does, in the
+    episode from `qpos` toward `goal` (the goal far enough that it waits there)."""
+    import copy
+
+    sim, policy = CSim(env), jit(scripted_action)
+    sim.reset(qpos, goal)
+    waited = 0
+    for t in range(env.episode_length):
+        obs = sim.obs()
+        waited += int(ready_to_strike(jnp.asarray(obs))[0])
+        if waited > settle:
+            break
+        sim.step(np.asarray(policy(jnp.asarray(obs), t)))
+    ready = copy.deepcopy(sim.d)
+    u = (obs[18:20] - obs[6:8]) / np.linalg.norm(obs[18:20] - obs[6:8])
+    rows = []
+    for s in strikes:
+        sim.d = copy.deepcopy(ready)
+        sim.step(np.array([*(s * u), 0.0]) / 0.05)
+        after = sim.obs()
+        rows.append((s, np.linalg.norm(after[12:14]), np.linalg.norm(after[6:8] - obs[6:8])))
+    return t, rows
