@@ -112,7 +112,8 @@ def test_model_is_panda_push_arm_with_free_fingers(env):
 def test_sample_task_is_panda_gyms(env):
     """100,000 draws: the cube at (0, 0, 0.02) + U([-0.15, 0.15]^2 x {0}); the goal at
     (0, 0, 0.02) + U([-0.15, 0.15]^2 x [0, 0.2]), on the table (z = 0.02) 30% of the
-    time (pick_and_place.py _sample_goal, _sample_object)."""
+    time (pick_and_place.py _sample_goal, _sample_object). Measured: on the table
+    29.95%; in the air z min 0.02000, max 0.22000, mean 0.11999."""
     keys = jax.random.split(jax.random.PRNGKey(1), 100_000)
     goal, cube = (np.asarray(x) for x in jax.jit(jax.vmap(env.sample_task))(keys))
     for xy in (goal[:, :2], cube[:, :2]):
@@ -168,7 +169,10 @@ def test_goal_interface(env, scripted):
 
 def test_scripted_picker_solves_the_task(scripted):
     """Open, over the cube, down, close, carry it to the goal: the task is solvable as
-    defined, goals in the air included (the cube is lifted and held there)."""
+    defined, goals in the air included (the cube is lifted and held there).
+
+    Measured: 64 of 64 in MJX (float32), goals in the air 44 of 44; the width reads
+    0.0395-0.0397 m while the cube is lifted."""
     obs0, obs, actions = scripted
     final = np.linalg.norm(obs[:, -1, OBJECT] - obs[:, -1, GOAL], axis=-1)
     air = obs0[:, GOAL][:, 2] > 0.03
@@ -202,7 +206,10 @@ def c_replay(env, scripted):
 
 def test_c_mujoco_replays_mjx_episode(scripted, c_replay):
     """MJX's 50 steps of a pick and place, replayed in C MuJoCo: the ee, the fingers and
-    the cube follow MJX's (the fingers grip and hold the cube in both)."""
+    the cube follow MJX's (the fingers grip and hold the cube in both).
+
+    Measured: the ee to 1.2 mm, the width to 2.5e-5 m, the cube to 2.0 mm (3.0e-4 m at
+    the end)."""
     _, obs, _ = scripted
     c_obs = c_replay[0][1:]
     ee = np.abs(c_obs[:, EE] - obs[0, :, EE]).max()
@@ -235,7 +242,11 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
     """From each of the replayed episode's 1,000 states, one 2 ms step: MJX and C
     (float64), MJX in float32 here and in float64 in a fresh process (x64 on), which
-    runs meanwhile."""
+    runs meanwhile.
+
+    Measured (median, p99, max): float32 cube 3.6e-9, 1.7e-6, 3.9e-5 m, arm max 1.8e-5
+    rad, fingers max 2.5e-5 m; float64 cube 1.9e-9, 3.1e-8, 1.8e-7 m, arm max 1.8e-5
+    rad, fingers max 5.6e-7 m."""
     goal = scripted[0][0, GOAL]
     path = tmp_path / "states.npz"
     np.savez(path, goal=goal, **c_replay[1])

@@ -26,9 +26,10 @@
   cube-table 0.25, cube-fingers 0.5, cube-hand 0.25, fingers-table 0.5. Spinning
   friction: the fingers' 0.001 times the cube's 0 is 0 in Bullet, so condim 3.
   Finger-cube contacts are stiffer than MuJoCo's default (solref 0.008 s, not 0.02 s):
-  a 170 N grip on the default would press a finger about 3 cm into the cube; at 0.008
-  s it presses it in about as far as Bullet's finger contact (the URDF's stiffness
-  30000 N/m: 5.7 mm at 170 N).
+  a closing action squeezes at the motors' 170 N, which MuJoCo's default softness would let
+  press a finger far deeper into the cube; at 0.008 s a held cube reads a width of 0.0395-
+  0.0397 m. Bullet's finger contacts are soft too (the URDF's stiffness 30000 N/m,
+  damping 1000); how far they give was not measured.
   Solver as panda_push.xml's: Newton, pyramidal cone, at most 20 iterations of 10
   line-search steps.
 -->
