@@ -24,6 +24,39 @@ def _part(name: str, start: int, stop: int, meaning: str) -> dict:
     return {"name": name, "slice": [start, stop], "meaning": meaning}
 
 
+# The object tasks with the gripper blocked, and panda-gym's task of each.
+OBJECT_TASKS = {"panda-push": "PandaPush-v3"}
+
+
+def _panda_common(config: TrainConfig, env, task: str, observation: str) -> dict:
+    """The Panda's action, frame, timing and reference entries of a layout."""
+    if config.control == "ee":
+        action = {
+            "size": 3,
+            "meaning": f"end-effector displacement: target = ee position + "
+            f"{env.ee_step} m x action (target z clipped to >= 0), reached by "
+            "inverse kinematics with the hand pointing down and position-control motors",
+            "scale": env.ee_step,
+        }
+    else:
+        action = {
+            "size": 7,
+            "meaning": f"joint target change: target angles = current + {env.joint_step} "
+            "rad x action, driven by position-control motors",
+            "scale": env.joint_step,
+        }
+    return {
+        "frame": "world, m: the arm's base at (-0.6, 0, 0), the table's top at z = 0",
+        "action": {"low": -1.0, "high": 1.0, **action, "control": config.control},
+        "episode_steps": config.steps,
+        "substeps": env.n_substeps,
+        "timestep": float(env.mj_model.opt.timestep),
+        "reference": f"panda-gym {task}: concatenate obs['observation'] ({observation}) "
+        "and obs['desired_goal']",
+        "success": f"|achieved - desired| < {config.resolved_threshold} after the last step",
+    }
+
+
 def observation_layout(config: TrainConfig, env) -> dict:
     """The named observation slices, goals, action and reference task of `config`'s env."""
     threshold = config.resolved_threshold
@@ -53,21 +86,6 @@ def observation_layout(config: TrainConfig, env) -> dict:
             "success": f"|achieved - desired| < {threshold} after the last step",
         }
     if config.env in ("panda-reach", "panda-reach-analytic"):
-        if config.control == "ee":
-            action = {
-                "size": 3,
-                "meaning": f"end-effector displacement: target = ee position + "
-                f"{env.ee_step} m x action (target z clipped to >= 0), reached by "
-                "inverse kinematics with the hand pointing down and position-control motors",
-                "scale": env.ee_step,
-            }
-        else:
-            action = {
-                "size": 7,
-                "meaning": f"joint target change: target angles = current + {env.joint_step} "
-                "rad x action, driven by position-control motors",
-                "scale": env.joint_step,
-            }
         return {
             "observation": [
                 _part("ee_position", 0, 3, "the end effector (grasp point) in world m"),
@@ -76,14 +94,36 @@ def observation_layout(config: TrainConfig, env) -> dict:
             ],
             "desired_goal": ["desired_goal"],
             "achieved_goal": ["ee_position"],
-            "frame": "world, m: the arm's base at (-0.6, 0, 0), the goal box's centre (0, 0, 0.15)",
-            "action": {"low": -1.0, "high": 1.0, **action, "control": config.control},
-            "episode_steps": config.steps,
-            "substeps": env.n_substeps,
-            "timestep": float(env.mj_model.opt.timestep),
-            "reference": "panda-gym PandaReach-v3: concatenate obs['observation'] (ee "
-            "position, ee velocity) and obs['desired_goal']",
-            "success": f"|achieved - desired| < {threshold} after the last step",
+            **_panda_common(config, env, "PandaReach-v3", "ee position, ee velocity"),
+        }
+    if config.env in OBJECT_TASKS:
+        parts = [
+            ("ee_position", 3, "the end effector (grasp point) in world m"),
+            ("ee_velocity", 3, "end-effector linear velocity in m/s"),
+            ("object_position", 3, "the object's centre in world m"),
+            ("object_rotation", 3, "the object's roll, pitch, yaw in rad (PyBullet's euler)"),
+            ("object_velocity", 3, "the object's linear velocity in world m/s"),
+            ("object_angular_velocity", 3, "the object's angular velocity in world rad/s"),
+            ("desired_goal", 3, "the goal for the object's centre in world m"),
+        ]
+        observation, start = [], 0
+        for name, width, meaning in parts:
+            observation.append(_part(name, start, start + width, meaning))
+            start += width
+        if start != env.observation_size:
+            raise ConfigError(f"the {config.env} layout covers {start} of the env's "
+                              f"{env.observation_size} observation entries")  # fmt: skip
+        task = OBJECT_TASKS[config.env]
+        return {
+            "observation": observation,
+            "desired_goal": ["desired_goal"],
+            "achieved_goal": ["object_position"],
+            **_panda_common(
+                config,
+                env,
+                task,
+                "ee position, ee velocity, object position, rotation, velocity, angular velocity",
+            ),  # fmt: skip
         }
     raise ConfigError(f"no observation layout is known for env {config.env!r}")
 

@@ -3,8 +3,10 @@ tables that sweep_markdown.py makes of a sweep's files, the verdicts of targets.
 epoch_breakdown.py's shares and reproduce.sh's steps."""
 
 import json
+import os
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import jax
@@ -194,3 +196,16 @@ def test_epoch_breakdown_shares_add_up_without_the_part_timed_alone(tmp_path):
 def test_targets_refuses_a_missing_folder(tmp_path):
     with pytest.raises(SystemExit, match="is not a directory"):
         targets_main(TargetsArgs(tmp_path / "nothing"))
+
+
+def test_a_benchmark_script_runs_as_the_docs_write_it():
+    """`python benchmarks/env_step.py` from the repo root, no PYTHONPATH: the script's
+    `import benchmarks.common` resolves through the installed package."""
+    root = REPRODUCE.parent.parent
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    done = subprocess.run(
+        [sys.executable, "benchmarks/env_step.py", "--help"],
+        cwd=root, env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "--brax-peer" in done.stdout
