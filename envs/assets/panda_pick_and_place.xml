@@ -26,10 +26,12 @@
   cube-table 0.25, cube-fingers 0.5, cube-hand 0.25, fingers-table 0.5. Spinning
   friction: the fingers' 0.001 times the cube's 0 is 0 in Bullet, so condim 3.
   Finger-cube contacts are stiffer than MuJoCo's default (solref 0.008 s, not 0.02 s):
-  a closing action squeezes at the motors' 170 N, which MuJoCo's default softness would let
-  press a finger far deeper into the cube; at 0.008 s a held cube reads a width of 0.0395-
-  0.0397 m. Bullet's finger contacts are soft too (the URDF's stiffness 30000 N/m,
-  damping 1000); how far they give was not measured.
+  the fingers close at up to ~5 m/s and squeeze at the motors' 170 N; on the default,
+  their impact pressed them 12 mm into the cube for a step (width 0.016 m) and a held
+  cube read 0.0386 m; at 0.008 s the impact leaves 0.037 m and a held cube reads
+  0.0395-0.0397 m (C MuJoCo, the scripted picker). panda-gym's own fingers (the
+  URDF's contact stiffness 30000 N/m, damping 1000) read 0.034-0.040 m, median 0.0369,
+  while holding the lifted cube.
   Solver as panda_push.xml's: Newton, pyramidal cone, at most 20 iterations of 10
   line-search steps.
 -->
