@@ -35,6 +35,12 @@ def _panda_push() -> type[GoalEnv]:
     return PandaPush
 
 
+def _panda_pick_and_place() -> type[GoalEnv]:
+    from envs.panda_pick_and_place import PandaPickAndPlace
+
+    return PandaPickAndPlace
+
+
 # Imported on first use: a Panda run need not load the Reacher, nor --help either.
 _FACTORIES = {
     "reacher": _reacher,
@@ -42,6 +48,7 @@ _FACTORIES = {
     "panda-reach": _panda_reach,
     "panda-reach-analytic": _panda_reach_analytic,
     "panda-push": _panda_push,
+    "panda-pick-and-place": _panda_pick_and_place,
 }
 
 ENV_NAMES = tuple(_FACTORIES)

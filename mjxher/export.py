@@ -24,11 +24,16 @@ def _part(name: str, start: int, stop: int, meaning: str) -> dict:
     return {"name": name, "slice": [start, stop], "meaning": meaning}
 
 
-# The object tasks with the gripper blocked, and panda-gym's task of each.
-OBJECT_TASKS = {"panda-push": "PandaPush-v3"}
+# The object tasks: panda-gym's task of each, and whether its gripper is free.
+OBJECT_TASKS = {
+    "panda-push": ("PandaPush-v3", False),
+    "panda-pick-and-place": ("PandaPickAndPlace-v3", True),
+}
 
 
-def _panda_common(config: TrainConfig, env, task: str, observation: str) -> dict:
+def _panda_common(
+    config: TrainConfig, env, task: str, observation: str, gripper: bool = False
+) -> dict:
     """The Panda's action, frame, timing and reference entries of a layout."""
     if config.control == "ee":
         action = {
@@ -45,6 +50,11 @@ def _panda_common(config: TrainConfig, env, task: str, observation: str) -> dict
             "rad x action, driven by position-control motors",
             "scale": env.joint_step,
         }
+    if gripper:
+        action["size"] += 1
+        action["meaning"] += (f"; the last entry: target finger width = current width + "
+                              f"{env.finger_step} m x action")  # fmt: skip
+        action["finger_step"] = env.finger_step
     return {
         "frame": "world, m: the arm's base at (-0.6, 0, 0), the table's top at z = 0",
         "action": {"low": -1.0, "high": 1.0, **action, "control": config.control},
@@ -97,9 +107,11 @@ def observation_layout(config: TrainConfig, env) -> dict:
             **_panda_common(config, env, "PandaReach-v3", "ee position, ee velocity"),
         }
     if config.env in OBJECT_TASKS:
+        task, gripper = OBJECT_TASKS[config.env]
         parts = [
             ("ee_position", 3, "the end effector (grasp point) in world m"),
             ("ee_velocity", 3, "end-effector linear velocity in m/s"),
+            *([("finger_width", 1, "the distance between the fingers in m")] if gripper else []),
             ("object_position", 3, "the object's centre in world m"),
             ("object_rotation", 3, "the object's roll, pitch, yaw in rad (PyBullet's euler)"),
             ("object_velocity", 3, "the object's linear velocity in world m/s"),
@@ -113,7 +125,6 @@ def observation_layout(config: TrainConfig, env) -> dict:
         if start != env.observation_size:
             raise ConfigError(f"the {config.env} layout covers {start} of the env's "
                               f"{env.observation_size} observation entries")  # fmt: skip
-        task = OBJECT_TASKS[config.env]
         return {
             "observation": observation,
             "desired_goal": ["desired_goal"],
@@ -122,8 +133,9 @@ def observation_layout(config: TrainConfig, env) -> dict:
                 config,
                 env,
                 task,
-                "ee position, ee velocity, object position, rotation, velocity, angular velocity",
-            ),  # fmt: skip
+                ", ".join(name for name, _, _ in parts[:-1]).replace("_", " "),
+                gripper,
+            ),
         }
     raise ConfigError(f"no observation layout is known for env {config.env!r}")
 
