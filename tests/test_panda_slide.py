@@ -5,8 +5,6 @@ mjx.step for the one-step comparison; the float64 comparison compiles its own in
 fresh process (x64 is process-wide), from C states this module saves.
 """
 
-import json
-
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -211,6 +209,7 @@ def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
 
 
 F64_SCRIPT = """
+import json
 import sys
 import numpy as np
 sys.path.insert(0, "tests")
@@ -226,9 +225,8 @@ def test_one_mjx_step_is_c_mujocos_float64(c_states, tmp_path):
     """The same with x64 on, in a fresh process."""
     path = tmp_path / "states.npz"
     np.savez(path, **c_states[0])
-    errors = run_script("import json\n" + F64_SCRIPT, path, JAX_ENABLE_X64="1")
+    errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
     print(f"float64 one step: puck median / p99 / max {errors['puck']} m, arm {errors['arm']} rad")
     puck, arm = errors["puck"], errors["arm"]
     assert puck[0] < 1e-12 and arm[0] < 1e-12  # most steps: the same to rounding
     assert puck[1] < 1e-4 and puck[2] < 2e-4 and arm[2] < 1e-3
-
