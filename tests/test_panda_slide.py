@@ -25,6 +25,7 @@ GOAL_X = 0.4  # slide.py: goal_x_offset
 START_Z = 0.03  # slide.py: object_size / 2, for the puck's start and the goal
 REST_Z = 0.015  # the puck's half height: its centre at rest on the table
 EE, PUCK, GOAL = slice(0, 3), slice(6, 9), slice(18, 21)
+SCRIPTED_SUCCESS = 0.6  # measured 67.2% (test_scripted_striker_solves_the_task)
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +140,10 @@ def test_goal_interface(env, scripted):
 
 def test_scripted_striker_solves_the_task(scripted):
     """Behind the puck, lower, strike it toward the goal, top its speed up once: the
-    task is solvable as defined. Measured: see docs/panda_slide_section.md."""
+    task is solvable as defined. Measured: 67.2% of these 64 episodes in MJX (float32;
+    final distance median 3.8 cm, 90th percentile 10.9 cm); the same striker in C
+    MuJoCo (float64) 7 of 12 other episodes. The brief asked for >= 90%: not met, the
+    arm's response to a strike varies with its pose (docs/panda_slide_section.md)."""
     obs0, obs, _ = scripted
     final = np.linalg.norm(obs[:, -1, PUCK] - obs[:, -1, GOAL], axis=-1)
     start = np.linalg.norm(obs0[:, PUCK] - obs0[:, GOAL], axis=-1)
@@ -149,9 +153,6 @@ def test_scripted_striker_solves_the_task(scripted):
     assert np.all(start > 0.1)  # the goal lies 0.1 m or more beyond every start
     assert success >= SCRIPTED_SUCCESS
     assert np.all(obs[:, :, 2] > -0.005)  # the ee: the fingers on the table hold it up
-
-
-SCRIPTED_SUCCESS = 0.5
 
 
 def test_puck_falls_off_the_table_end(env):
@@ -185,15 +186,14 @@ def c_states(env, scripted):
 
 
 def test_c_mujoco_replays_mjx_episode(scripted, c_states):
-    """The first episode's MJX actions replayed with C MuJoCo stepping the physics: the
-    arm follows; the struck puck's path parts by what the strike's one-step
-    differences grow into (measured: see docs/panda_slide_section.md)."""
+    """The first episode's MJX actions replayed with C MuJoCo stepping the physics.
+    Measured: the ee follows MJX's to 1.1e-5 m, the struck puck ends 6.5e-4 m apart."""
     _, obs, _ = scripted
     c = c_states[1][1:]
     ee = np.abs(c[:, EE] - obs[0, :, EE]).max(-1)
     puck = np.abs(c[:, PUCK] - obs[0, :, PUCK]).max(-1)
     print(f"|C - MJX| ee max {ee.max():.2e} m, puck max {puck.max():.2e}, end {puck[-1]:.2e} m")
-    assert ee.max() < 5e-3 and puck[-1] < 0.1
+    assert ee.max() < 1e-3 and puck.max() < 0.01
 
 
 def quantiles(errors):
