@@ -1,5 +1,7 @@
 """For the PandaSlide tests: a scripted striker, and episodes stepped by C MuJoCo."""
 
+import copy
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -12,7 +14,6 @@ from envs.panda_slide import DAMPING_K1, DAMPING_K2
 
 FRICTION = 0.02  # puck-table: Bullet's product of the puck's 0.04 and the table's 0.5
 G = 9.81
-STEP = 0.04  # s per env step (20 x 2 ms)
 CONTACT = 0.0405  # m from the puck's centre to the fingers' capsule axis at contact
 CAP_OFFSET = 0.0095  # the capsule's half length: its axis ends at world y +- this from the ee
 GAP = 0.001  # m between the fingers and the puck before a strike
@@ -20,15 +21,15 @@ STRIKE_HEIGHT = 0.012  # ee z: the capsule's axis (3.3 mm above the ee) at the p
 CLEAR_HEIGHT = 0.07  # above the puck (top at 0.03), the fingers 7 mm below the ee
 # The puck's speed after a strike of s m (the ee target s ahead) from rest GAP behind
 # it: calibrate_strike in C MuJoCo (float64), the mean of three strikes (0, -18 and 45
-# degrees from x, from different puck positions), which spread by +-5% (the arm's
-# response differs with direction and pose); 0.05 m extrapolated.
+# degrees from x, from different puck positions); 0.05 m extrapolated. Over six poses
+# a 3 cm strike gives 0.51 to 0.69 m/s: the arm's response differs with its pose.
 STRIKE_S = (0.0, 0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05)
 STRIKE_V = (0.0, 0.068, 0.177, 0.323, 0.459, 0.557, 0.663, 0.785, 0.902, 1.1)
 STRIKE_TRAVEL = 0.026  # s: the puck's travel within the strike's step over its speed after it
 # The striker waits at the strike point until the strike needs this speed: the later the
 # strike, the less a speed error moves the puck's final position.
 STRIKE_SPEED = 0.7
-FIRST_FRACTION = 0.87
+FIRST_FRACTION = 0.87  # of the speed, for the first strike; the next step tops it up
 
 
 def slide_table(v_max=2.5, n_v=251, n_steps=60, substeps=20) -> tuple[np.ndarray, np.ndarray]:
@@ -193,7 +194,8 @@ STATE_FIELDS = ("qpos", "qvel", "ctrl", "xfrc_applied", "mocap_pos", "qacc_warms
 
 def c_scripted_episode(env, qpos: np.ndarray, goal: np.ndarray, record=False):
     """The scripted striker's episode from rest at `qpos` (14) in C MuJoCo: observations
-    `[T + 1, 21]`, and with `record` every 2 ms step's state `[T x 20, ...]`."""
+    `[T + 1, 21]`, and with `record` every 2 ms step's state `[T x 20, ...]` (for the
+    striker's success in C, measured outside the tests: 30 s an episode)."""
     sim, policy = CSim(env), jit(scripted_action)
     sim.reset(qpos, goal)
     states = {name: [] for name in STATE_FIELDS} if record else None
@@ -204,17 +206,6 @@ def c_scripted_episode(env, qpos: np.ndarray, goal: np.ndarray, record=False):
     if record:
         states = {name: np.stack(values) for name, values in states.items()}
     return np.stack(out), states
-
-
-def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """Observations `[T + 1, 21]` of the episode from rest at `qpos` under `actions`."""
-    sim = CSim(env)
-    sim.reset(qpos, goal)
-    out = [sim.obs()]
-    for action in actions:
-        sim.step(action)
-        out.append(sim.obs())
-    return np.stack(out)
 
 
 def one_step_errors(env, states: dict) -> dict:
@@ -246,8 +237,6 @@ def calibrate_strike(env, qpos, goal, strikes=STRIKE_S, settle=8):
     """The puck's speed and travel after one strike of each size (m), struck from where
     the scripted striker stands ready, `settle` steps after it first does, in the
     episode from `qpos` toward `goal` (the goal far enough that it waits there)."""
-    import copy
-
     sim, policy = CSim(env), jit(scripted_action)
     sim.reset(qpos, goal)
     waited = 0
