@@ -201,7 +201,10 @@ def quantiles(errors):
 
 
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
-    """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C."""
+    """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
+
+    Measured (puck m, arm rad): median 1.5e-9, 1.1e-7; 99th percentile 1.9e-5, 2.3e-7;
+    max 3.0e-5, 7.7e-5."""
     errors = one_step_errors(env, c_states[0])
     puck, arm = quantiles(errors["puck"]), quantiles(errors["arm"])
     print(f"float32 one step: puck median / p99 / max {puck} m, arm {arm} rad")
