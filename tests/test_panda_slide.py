@@ -225,7 +225,10 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 
 
 def test_one_mjx_step_is_c_mujocos_float64(c_states, tmp_path):
-    """The same with x64 on, in a fresh process."""
+    """The same with x64 on, in a fresh process. Measured (the script run by hand on the
+    states this test saves; inside pytest once its process hung at 0% CPU, see
+    docs/panda_slide_section.md): puck median 7.1e-15 m, 99th percentile 3.5e-9, max
+    5.8e-6; arm median 0, 99th percentile 1.1e-16, max 7.7e-5 rad."""
     path = tmp_path / "states.npz"
     np.savez(path, **c_states[0])
     errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
