@@ -35,6 +35,12 @@ def _panda_push() -> type[GoalEnv]:
     return PandaPush
 
 
+def _panda_slide() -> type[GoalEnv]:
+    from envs.panda_slide import PandaSlide
+
+    return PandaSlide
+
+
 def _panda_pick_and_place() -> type[GoalEnv]:
     from envs.panda_pick_and_place import PandaPickAndPlace
 
@@ -48,6 +54,7 @@ _FACTORIES = {
     "panda-reach": _panda_reach,
     "panda-reach-analytic": _panda_reach_analytic,
     "panda-push": _panda_push,
+    "panda-slide": _panda_slide,
     "panda-pick-and-place": _panda_pick_and_place,
 }
 

@@ -64,9 +64,9 @@ class TrainConfig:
     """Task: reacher (Gymnasium Reacher-v5 as MJX), reacher-analytic (the same model and
     physics in closed form, far fewer kernels per step), panda-reach (MJX),
     panda-reach-analytic (the same Panda, MuJoCo's equations in plain JAX), and
-    panda-gym's object tasks with MJX contacts: panda-push (push a cube on the table)
-    and panda-pick-and-place (gripper free, 4-D action: carry a cube to a goal on or
-    above the table)."""
+    panda-gym's object tasks with MJX contacts: panda-push (push a cube on the table),
+    panda-slide (strike a puck to a goal out of reach) and panda-pick-and-place
+    (gripper free, 4-D action: carry a cube to a goal on or above the table)."""
     reward: RewardType = _setting("sparse", TRACED)
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
     threshold: float | None = _setting(None, TRACED)

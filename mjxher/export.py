@@ -27,6 +27,7 @@ def _part(name: str, start: int, stop: int, meaning: str) -> dict:
 # The object tasks: panda-gym's task of each, and whether its gripper is free.
 OBJECT_TASKS = {
     "panda-push": ("PandaPush-v3", False),
+    "panda-slide": ("PandaSlide-v3", False),
     "panda-pick-and-place": ("PandaPickAndPlace-v3", True),
 }
 

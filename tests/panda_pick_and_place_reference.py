@@ -1,11 +1,5 @@
 """For the PandaPickAndPlace tests: a scripted picker, and episodes stepped by C MuJoCo."""
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -14,8 +8,6 @@ from mujoco import mjx
 from panda_push_reference import jit
 
 from envs.panda_pick_and_place import FINGERS, N_ARM
-
-ROOT = Path(__file__).resolve().parents[1]
 
 HOVER = 0.05  # m of the ee above the cube's centre before lowering (fingertips 7 mm below it)
 NEAR_XY = 0.006  # m: the ee over the cube's centre, to lower onto it
@@ -140,19 +132,3 @@ def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
         "arm": error[:, :N_ARM].max(-1),
         "fingers": error[:, FINGERS].max(-1),
     }
-
-
-def start_script(script: str, *args, **env_vars: str) -> subprocess.Popen:
-    """`fresh_process.run_script`, started: the script runs while the caller works on."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT), **env_vars}
-    return subprocess.Popen(
-        [sys.executable, "-c", script, *map(str, args)],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-    )  # fmt: skip
-
-
-def finish_script(process: subprocess.Popen):
-    """The started script's last stdout line, parsed as JSON; fails with its stderr."""
-    out, err = process.communicate()
-    assert process.returncode == 0, err
-    return json.loads(out.strip().splitlines()[-1])

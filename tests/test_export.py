@@ -82,7 +82,7 @@ def test_numpy_normaliser_is_the_identity_before_any_data():
 @pytest.mark.parametrize(
     "env, control, action_size",
     [("reacher", "ee", 2), ("reacher-analytic", "ee", 2), ("panda-reach", "ee", 3),
-     ("panda-reach", "joints", 7), ("panda-push", "ee", 3),
+     ("panda-reach", "joints", 7), ("panda-push", "ee", 3), ("panda-slide", "ee", 3),
      ("panda-pick-and-place", "ee", 4), ("panda-pick-and-place", "joints", 8)],
 )  # fmt: skip
 def test_layout_reads_the_goals_as_the_env_does(env, control, action_size):

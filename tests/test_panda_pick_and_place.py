@@ -11,12 +11,11 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from fresh_process import run_script
 from panda_pick_and_place_reference import (
     c_episode,
-    finish_script,
     one_step_errors,
     scripted_action,
-    start_script,
 )
 from panda_push_reference import jit
 
@@ -241,8 +240,7 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 
 def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
     """From each of the replayed episode's 1,000 states, one 2 ms step: MJX and C
-    (float64), MJX in float32 here and in float64 in a fresh process (x64 on), which
-    runs meanwhile.
+    (float64), MJX in float32 here and in float64 in a fresh process (x64 on).
 
     Measured (median, p99, max): float32 cube 3.6e-9, 1.7e-6, 3.9e-5 m, arm max 1.8e-5
     rad, fingers max 2.5e-5 m; float64 cube 1.9e-9, 3.1e-8, 1.8e-7 m, arm max 1.8e-5
@@ -250,12 +248,11 @@ def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
     goal = scripted[0][0, GOAL]
     path = tmp_path / "states.npz"
     np.savez(path, goal=goal, **c_replay[1])
-    float64 = start_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
     errors = one_step_errors(env, c_replay[1], goal)
     cube, arm, fingers = (quantiles(errors[k]) for k in ("cube", "arm", "fingers"))
     print(f"float32 one step: median / p99 / max: cube {cube} m, arm {arm} rad, "
           f"fingers {fingers} m")  # fmt: skip
-    errors = finish_script(float64)
+    errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
     print(f"float64 one step: median / p99 / max: cube {errors['cube']} m, arm "
           f"{errors['arm']} rad, fingers {errors['fingers']} m")  # fmt: skip
     assert cube[0] < 1e-7 and cube[1] < 1e-5 and cube[2] < 2e-4
