@@ -12,7 +12,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import mujoco
 from brax.envs.base import State
 from mujoco import mjx
 
@@ -46,15 +45,13 @@ class PandaPickAndPlace(PandaPush):
     goal_on_table_probability = 0.3
     finger_step = 0.2  # m of target width per unit action
     finger_force = 170.0  # N: panda-gym's joint_forces for the fingers
+    model_path = MODEL_PATH
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         # PandaReach's arm model and motor dynamics (panda.xml, fingers welded closed)
         # drive the arm, as in PandaPush: the motors see the arm alone.
         super().__init__(reward_type, threshold, control)
-        m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
-        self.mj_model, self.model = m, mjx.put_model(m)
-        self._chain = self._read_chain(m, m.site("grasp").id)
-        self._object_qpos = m.jnt_qposadr[m.joint("object").id]
+        m = self.mj_model
         self._object_dof = m.jnt_dofadr[m.joint("object").id]
         fingers = [m.joint(name).id for name in ("finger1", "finger2")]
         assert list(m.jnt_qposadr[fingers]) == list(range(N_ARM, N_ARM + 2))

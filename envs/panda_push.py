@@ -61,13 +61,14 @@ class PandaPush(PandaReach):
     goal_low = (-0.15, -0.15, 0.02)
     goal_high = (0.15, 0.15, 0.02)
     object_size = 0.04
+    model_path = MODEL_PATH  # the task's scene; a subclass names its own
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         # PandaReach builds the arm's model, limits and motor dynamics from panda.xml
-        # (its ArmDynamics needs a contact-free chain); the push model's arm is the same
+        # (its ArmDynamics needs a contact-free chain); the task model's arm is the same
         # (tests check it), so the controller drives it unchanged.
         super().__init__(reward_type, threshold, control)
-        self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+        self.mj_model = mujoco.MjModel.from_xml_path(str(self.model_path))
         self.model = mjx.put_model(self.mj_model)
         self._chain = self._read_chain(self.mj_model, self.mj_model.site("grasp").id)
         self._object_qpos = self.mj_model.jnt_qposadr[self.mj_model.joint("object").id]

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import mujoco
 from brax.envs.base import State
 from mujoco import mjx
 
@@ -47,13 +46,10 @@ class PandaSlide(PandaPush):
     goal_low = (0.25, -0.15, 0.03)
     goal_high = (0.55, 0.15, 0.03)
     object_size = 0.06  # slide.py: the puck's radius and height are object_size / 2
+    model_path = MODEL_PATH
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         super().__init__(reward_type, threshold, control)
-        self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
-        self.model = mjx.put_model(self.mj_model)
-        self._chain = self._read_chain(self.mj_model, self.mj_model.site("grasp").id)
-        self._object_qpos = self.mj_model.jnt_qposadr[self.mj_model.joint("object").id]
         self._object_body = self.mj_model.body("object").id
         self._object_mass = float(self.mj_model.body_mass[self._object_body])
         self._object_inertia = jnp.asarray(self.mj_model.body_inertia[self._object_body])
