@@ -12,11 +12,8 @@ from envs.panda_push import N_ARM
 BEHIND = 0.045  # m from the cube's centre to the ee's, behind it, before pushing
 PUSH_HEIGHT = 0.02  # the ee at the cube's centre height
 CLEAR_HEIGHT = 0.1  # above the cube (top at 0.04), fingers 7 mm below the ee, overshoot
-PUSH_STEP = 0.02  # m past the cube's face, at most
-TAP_GAIN = 0.3  # m of tap per m left to go
-# m/s: a cube slower than this is tapped again (waiting for it to stop cost the far
-# pushes their time: most failures at 0.03 m/s ended short of the goal, still closing)
-MOVING_SPEED = 0.1
+PUSH_STEP = 0.015  # m past the cube's face, at most
+TAP_GAIN = 0.2  # m of tap per m left to go
 CONTACT = 0.031  # m from the cube's centre to the ee's when the fingers touch it
 
 
@@ -25,9 +22,7 @@ def jit(fn):
     return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
 
 
-def scripted_action(
-    obs: jax.Array, tap_gain=TAP_GAIN, push_step=PUSH_STEP, moving_speed=MOVING_SPEED
-) -> jax.Array:
+def scripted_action(obs: jax.Array) -> jax.Array:
     """Move behind the cube (seen from the goal), lower, push it to the goal: `[..., 3]`.
 
     Low and behind the cube, near the cube-goal line, it taps the cube along that line
@@ -50,8 +45,8 @@ def scripted_action(
     # position): a target s past the cube's face kicks it at > 50 s m/s (soft contacts
     # rebound: up to twice that), and it slides on v^2 / (2 mu g), mu = 0.25. So tap
     # it, in proportion to what is left to go, and wait while it slides.
-    moving = jnp.linalg.norm(obs[..., 12:14], axis=-1, keepdims=True) > moving_speed
-    step = jnp.where(moving, 0.0, jnp.clip(tap_gain * distance, 0.0, push_step))
+    moving = jnp.linalg.norm(obs[..., 12:14], axis=-1, keepdims=True) > 0.03
+    step = jnp.where(moving, 0.0, jnp.clip(TAP_GAIN * distance, 0.0, PUSH_STEP))
     # from where the fingers touch the cube (their 1 cm half-width plus its 2 cm)
     push_xy = cube[..., :2] + (step - CONTACT) * u
     near_cube = jnp.linalg.norm(ee[..., :2] - cube[..., :2], axis=-1, keepdims=True) < 0.08
@@ -66,7 +61,7 @@ def scripted_action(
     move = target - ee
     # pushing, at most PUSH_STEP per step (the ee's speed at the cube follows from it)
     norm = jnp.maximum(jnp.linalg.norm(move, axis=-1, keepdims=True), 1e-6)
-    scale = jnp.minimum(1.0, push_step / norm)
+    scale = jnp.minimum(1.0, PUSH_STEP / norm)
     move = jnp.where(pushing, move * scale, move)
     # lowering: at most 3 cm per step, 1.5 cm near the table, else the arm overshoots
     # into it (and the fingers, pressed on the table, shoot the cube away)
