@@ -1,22 +1,9 @@
 """Shared fixtures: the envs are built once per session (MJX model upload is not free)."""
 
-import os
-
 import pytest
 
-# XLA CPU's Eigen thread pool can wedge on large vmapped programs (here: a vmapped
-# mjx.step over 1,000 states, in process and in fresh processes, on 2 loaded cores:
-# every XLA thread idle, the result never ready). Single-threaded Eigen is reported
-# to avoid such hangs on vmapped graphs; with two test workers on two cores it costs
-# little. Fresh processes and train.py subprocesses inherit it. fresh_process.py also
-# gives each fresh process a time limit.
-if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (
-        os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
-    ).strip()
-
-import mjxher  # noqa: E402, F401  (sets the XLA CPU flags before jax starts)
-from envs import make_env  # noqa: E402
+import mjxher  # noqa: F401  (sets the XLA CPU flags before jax starts)
+from envs import make_env
 
 
 @pytest.fixture(scope="session")
