@@ -78,14 +78,19 @@ class PandaPush(PandaReach):
         return 21
 
     def reset(self, rng: jax.Array) -> State:
-        # panda-gym draws the goal first, then the object.
+        goal, object_pos = self.sample_goal_and_object(rng)
+        return self.reset_to(self._neutral, goal, object_pos)
+
+    def sample_goal_and_object(self, rng: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """The goal (3) and the object's start (3) that `reset(rng)` draws (the goal
+        first, as panda-gym), without building the state."""
         goal_key, object_key = jax.random.split(rng)
         low, high = jnp.asarray(self.goal_low), jnp.asarray(self.goal_high)
         goal = jax.random.uniform(goal_key, (3,), minval=low, maxval=high)
         xy = jax.random.uniform(
             object_key, (2,), minval=jnp.asarray(self.obj_low), maxval=jnp.asarray(self.obj_high)
         )
-        return self.reset_to(self._neutral, goal, jnp.append(xy, self.object_size / 2))
+        return goal, jnp.append(xy, self.object_size / 2)
 
     def reset_to(self, qpos: jax.Array, goal: jax.Array, object_pos: jax.Array = None) -> State:
         """The state at rest with the arm at joint angles `qpos` (7), the cube upright at

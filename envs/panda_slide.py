@@ -54,34 +54,9 @@ class PandaSlide(PandaPush):
         self._object_mass = float(self.mj_model.body_mass[self._object_body])
         self._object_inertia = jnp.asarray(self.mj_model.body_inertia[self._object_body])
 
-    def reset(self, rng: jax.Array) -> State:
-        goal, object_pos = self.sample_goal_and_object(rng)
-        return self.reset_to(self._neutral, goal, object_pos)
-
-    def sample_goal_and_object(self, rng: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """The goal (3) and the puck's start (3) that `reset(rng)` draws (goal first,
-        as panda-gym), without building the state."""
-        goal_key, object_key = jax.random.split(rng)
-        low, high = jnp.asarray(self.goal_low), jnp.asarray(self.goal_high)
-        goal = jax.random.uniform(goal_key, (3,), minval=low, maxval=high)
-        xy = jax.random.uniform(
-            object_key, (2,), minval=jnp.asarray(self.obj_low), maxval=jnp.asarray(self.obj_high)
-        )
-        return goal, jnp.append(xy, self.object_size / 2)
-
-    def _at_rest(self, qpos: jax.Array, goal: jax.Array) -> State:
-        """The state at rest at these generalised positions (14), with this goal."""
-        mocap = jnp.stack([goal.astype(qpos.dtype), self._table_top(qpos)])
-        data = mjx.make_data(self.model).replace(
-            qpos=qpos,
-            qvel=jnp.zeros(self.mj_model.nv, qpos.dtype),
-            ctrl=jnp.zeros(self.mj_model.nu, qpos.dtype),
-            mocap_pos=mocap,
-        )
-        data = mjx.forward(self.model, data)
-        obs = self._observation(data)
-        zero = jnp.zeros((), jnp.float32)
-        return State(data, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
+    def _mocap_positions(self, qpos: jax.Array, goal: jax.Array) -> jax.Array:
+        """The goal's marker, and the plane under the puck (see `_table_top`)."""
+        return jnp.stack([goal.astype(qpos.dtype), self._table_top(qpos)])
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state
