@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: object-envstep, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
+# Steps: object-train, object-envstep, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
 # scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
@@ -68,6 +68,17 @@ EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid s
   "exp1_panda_mjxher experiments/exp1_panda_mjxher.toml")
 
 case $step in
+  object-train)  # SAC+HER on the three object tasks, all at once (one process each): the k
+    # study on push (final, k final, future, episode x k 1..16 x 5 seeds, one program), and
+    # future k=4 x 5 seeds on slide and on pick-and-place; then push's env step beside brax's ant.
+    # No checkpoints: the k study's 100 buffers are ~11 GB, too slow to save each epoch.
+    OBJECT="--epochs 40 --eval-episodes 200 --no-checkpoint"
+    # shellcheck disable=SC2086
+    experiments "kstudy-push --env panda-push --grid strategy=final,kfinal,future,episode k=1,2,4,8,16 --seeds 5 $OBJECT" \
+      "train-slide --env panda-slide --grid strategy=future --seeds 5 $OBJECT" \
+      "train-pick-and-place --env panda-pick-and-place --grid strategy=future --seeds 5 $OBJECT"
+    run envstep-push 130 python benchmarks/env_step.py --env panda-push --brax-peer ant \
+      --batch-sizes 16 1024 8192 --out "$out/envstep-push" ;;
   object-envstep)  # the object tasks' env step beside brax's MJX ant (contacts), and the reach
     # tasks' with the PyBullet-like motors; about 20 s of compile per size on an H100
     run envstep-push 150 python benchmarks/env_step.py --env panda-push --brax-peer ant \
@@ -179,7 +190,7 @@ case $step in
       --out "$out/target-512-bfloat16"
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
-    for each in object-envstep experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
+    for each in object-train object-envstep experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
       scaling analytic envstep flags train-flags precision mjx-epoch kernels brax-sac \
       brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
