@@ -24,3 +24,25 @@ def compilation_cache(tmp_path_factory):
     jax.config.update("jax_compilation_cache_dir", cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+# The files that take longest on two cores, slowest first. xdist hands each worker whole
+# files (--dist loadfile) in this order (--no-loadscope-reorder, pyproject.toml), so a long
+# file does not start last and leave the other worker idle at the end.
+SLOWEST_FIRST = (
+    "test_panda_env.py",
+    "test_reacher_env.py",
+    "test_panda_analytic.py",
+    "test_panda_push.py",
+    "test_sweep.py",
+    "test_panda_learning.py",
+    "test_panda_pick_and_place.py",
+    "test_eval.py",
+    "test_panda_slide.py",
+    "test_training.py",
+)
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: order kept within

@@ -15,6 +15,9 @@ CLEAR_HEIGHT = 0.1  # above the cube (top at 0.04), fingers 7 mm below the ee, o
 PUSH_STEP = 0.015  # m past the cube's face, at most
 TAP_GAIN = 0.2  # m of tap per m left to go
 CONTACT = 0.031  # m from the cube's centre to the ee's when the fingers touch it
+FRICTION = 0.25  # cube-table (the mu in the slide's v^2 / (2 mu g))
+STOP_SHORT = 0.02  # m: a sliding cube that would stop nearer the goal than this is left alone
+DONE = 0.03  # m from the goal: lift away (the threshold is 0.05)
 
 
 def jit(fn):
@@ -25,10 +28,11 @@ def jit(fn):
 def scripted_action(obs: jax.Array) -> jax.Array:
     """Move behind the cube (seen from the goal), lower, push it to the goal: `[..., 3]`.
 
-    Low and behind the cube, near the cube-goal line, it taps the cube along that line
-    and waits while it slides. Otherwise: low near the cube it first lifts straight up
-    (so as not to knock it), then moves above the point behind the cube and lowers
-    there. Once the cube is within 1.5 cm of the goal it lifts away.
+    Low and behind the cube, near the cube-goal line, it taps the cube along that
+    line; while the cube slides it taps again only if the cube would stop short of the
+    goal. Otherwise: low near the cube it first lifts straight up (so as not to knock
+    it), then moves above the point behind the cube and lowers there. Once the cube is
+    within 3 cm of the goal it lifts away.
     """
     ee, cube, goal = obs[..., 0:3], obs[..., 6:9], obs[..., 18:21]
     to_goal = (goal - cube)[..., :2]
@@ -43,10 +47,15 @@ def scripted_action(obs: jax.Array) -> jax.Array:
     pushing = low & (across < 0.03) & (along > -0.04) & (along < 0.04)
     # PyBullet's motors (position gain 0.1 per 2 ms) move the ee at ~50/s x (target -
     # position): a target s past the cube's face kicks it at > 50 s m/s (soft contacts
-    # rebound: up to twice that), and it slides on v^2 / (2 mu g), mu = 0.25. So tap
-    # it, in proportion to what is left to go, and wait while it slides.
-    moving = jnp.linalg.norm(obs[..., 12:14], axis=-1, keepdims=True) > 0.03
-    step = jnp.where(moving, 0.0, jnp.clip(TAP_GAIN * distance, 0.0, PUSH_STEP))
+    # rebound: up to twice that), and it slides on v^2 / (2 mu g). So tap it, in
+    # proportion to what is left to go; while it slides, tap again only if it would
+    # stop short, for what would be left (waiting for it to stop ran out of steps).
+    velocity = obs[..., 12:14]
+    speed = jnp.linalg.norm(velocity, axis=-1, keepdims=True)
+    heading = jnp.sum(velocity * u, axis=-1, keepdims=True) / jnp.maximum(speed, 1e-6)
+    short = distance - heading * speed**2 / (2 * FRICTION * 9.81)
+    wait = (speed > 0.03) & (short < STOP_SHORT)
+    step = jnp.where(wait, 0.0, jnp.clip(TAP_GAIN * jnp.maximum(short, 0.0), 0.0, PUSH_STEP))
     # from where the fingers touch the cube (their 1 cm half-width plus its 2 cm)
     push_xy = cube[..., :2] + (step - CONTACT) * u
     near_cube = jnp.linalg.norm(ee[..., :2] - cube[..., :2], axis=-1, keepdims=True) < 0.08
@@ -56,8 +65,8 @@ def scripted_action(obs: jax.Array) -> jax.Array:
     up = jnp.concatenate([ee[..., :2], jnp.full_like(low, CLEAR_HEIGHT, ee.dtype)], axis=-1)
     push = jnp.concatenate([push_xy, jnp.full_like(low, PUSH_HEIGHT, ee.dtype)], axis=-1)
     target = jnp.where(pushing, push, jnp.where(lift & ~above, up, approach))
-    # there: leave the cube alone, straight up
-    target = jnp.where(distance < 0.015, up, target)
+    # near enough: leave the cube alone, straight up (a nudge more often knocks it past)
+    target = jnp.where(distance < DONE, up, target)
     move = target - ee
     # pushing, at most PUSH_STEP per step (the ee's speed at the cube follows from it)
     norm = jnp.maximum(jnp.linalg.norm(move, axis=-1, keepdims=True), 1e-6)

@@ -124,15 +124,16 @@ def test_goal_interface(env, resets):
 def test_scripted_pusher_solves_the_task(scripted):
     """Behind the cube, down, tap it toward the goal: the task is solvable as defined.
 
-    Measured: 79.7% of these 64 episodes in MJX (float32); the same pusher in C MuJoCo
-    (float64) 58 of 64 other episodes (90.6%). The issue asked for >= 90%: not met in
-    MJX, see docs/TASKS.md."""
+    Measured: 90.6% of these 64 episodes in MJX (float32), 92.2% of 64 others; in C
+    MuJoCo (float64) 61 of these 64 tasks. The bound leaves room for episodes that
+    float32 rounding tips either way: in a batch of another size, the same tasks have
+    given up to 5 points more or less."""
     obs0, obs, _ = scripted
     final = np.linalg.norm(obs[:, -1, OBJECT] - obs[:, -1, 18:21], axis=-1)
     start = np.linalg.norm(obs0[:, OBJECT] - obs0[:, 18:21], axis=-1)
     success = np.mean(final < 0.05)
     print(f"scripted: {success:.1%} of {EPISODES} (at reset {np.mean(start < 0.05):.1%})")
-    assert success >= 0.75
+    assert success >= 0.875
     assert np.all(obs[:, :, 8] > 0.0)  # the cube stayed on the table
     assert np.all(obs[:, :, 2] > -0.005)  # the ee: the fingers on the table hold it up
 
@@ -147,8 +148,8 @@ def pushing_episodes(scripted, n):
 def test_c_mujoco_replays_mjx_episodes(env, scripted):
     """MJX's actions of two long pushes, replayed with C MuJoCo stepping the physics.
 
-    Measured: the arm follows to 1.0 and 3.8 mm; the cube, kicked at each tap, ends
-    8.4 and 7.4 cm apart: small differences of one step grow (the one-step tests)."""
+    Measured: the arm follows to 0.1 and 1.1 mm; the cube, kicked at each tap, ends
+    1.9 and 4.5 cm apart: small differences of one step grow (the one-step tests)."""
     obs0, obs, actions = scripted
     for i in pushing_episodes(scripted, 2):
         qpos = np.concatenate([NEUTRAL, obs0[i, OBJECT], [1.0, 0, 0, 0]])
@@ -177,9 +178,9 @@ def quantiles(errors):
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
     """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
 
-    Measured (cube m, arm rad): median 2.4e-9, 1.2e-7; 99th percentile 3.0e-5, 2.6e-5;
-    max 5.1e-5, 2.0e-4. The tail is float64's too: where MJX's and C's collision tests
-    give the boxes different contact points, not rounding."""
+    Measured (cube m, arm rad): median 2.6e-9, 1.2e-7; 99th percentile 5.9e-7, 1.7e-6;
+    max 3.9e-5, 1.2e-5. In float64 the cube's max is 3.5e-6 m (below): the rest of
+    float32's tail is its rounding."""
     states, goal = c_states
     errors = one_step_errors(env, states, goal)
     cube, arm = quantiles(errors["cube"]), quantiles(errors["arm"])
@@ -202,7 +203,7 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 
 def test_one_mjx_step_is_c_mujocos_float64(scripted):
     """The same with x64 on. Measured: the median 0 (cube and arm); 99th percentile
-    3.0e-5 m, 2.6e-5 rad; max 5.1e-5 m, 2.0e-4 rad, as in float32."""
+    4.6e-7 m, 1.7e-6 rad; max 3.5e-6 m, 1.2e-5 rad."""
     obs0 = scripted[0]
     qpos = np.concatenate([NEUTRAL, obs0[0, OBJECT], [1.0, 0, 0, 0]])
     case = json.dumps([qpos.tolist(), obs0[0, 18:21].tolist()])
