@@ -178,6 +178,7 @@ def test_targets_gives_no_verdict_for_a_report_run_stopped_early(tmp_path, capsy
     assert "100 to 100 times brax-reacher's steps/s" in out
 
 
+@pytest.mark.slow  # a benchmark's accounting; it compiles each stage on its own
 def test_epoch_breakdown_shares_add_up_without_the_part_timed_alone(tmp_path):
     # a tiny epoch of the closed-form Reacher: the accounting, not the figures
     config = TrainConfig(env="reacher-analytic", cycles=1, episodes=2, steps=5, updates=2,

@@ -120,6 +120,7 @@ def _random_states(env, key, n):
     return state.replace(pipeline_state=state.pipeline_state.replace(qvel=v))
 
 
+@pytest.mark.slow  # the scripted episodes below compare the same float32 steps in use
 def test_one_step_follows_the_mjx_panda_in_float32(envs, steps):
     """One env step (20 substeps and the IK) from 64 random states and actions."""
     key, action_key = jax.random.split(jax.random.PRNGKey(3))
