@@ -70,15 +70,13 @@ EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid s
 case $step in
   object-train)  # SAC+HER on the three object tasks, all at once (one process each): the k
     # study on push (final, k final, future, episode x k 1..16 x 5 seeds, one program), and
-    # future k=4 x 5 seeds on slide and on pick-and-place; then push's env step beside brax's ant.
+    # future k=4 x 5 seeds on slide and on pick-and-place (their env step: object-envstep).
     # No checkpoints: the k study's 100 buffers are ~11 GB, too slow to save each epoch.
     OBJECT="--epochs 40 --eval-episodes 200 --no-checkpoint"
     # shellcheck disable=SC2086
     experiments "kstudy-push --env panda-push --grid strategy=final,kfinal,future,episode k=1,2,4,8,16 --seeds 5 $OBJECT" \
       "train-slide --env panda-slide --grid strategy=future --seeds 5 $OBJECT" \
-      "train-pick-and-place --env panda-pick-and-place --grid strategy=future --seeds 5 $OBJECT"
-    run envstep-push 130 python benchmarks/env_step.py --env panda-push --brax-peer ant \
-      --batch-sizes 16 1024 8192 --out "$out/envstep-push" ;;
+      "train-pick-and-place --env panda-pick-and-place --grid strategy=future --seeds 5 $OBJECT" ;;
   object-envstep)  # the object tasks' env step beside brax's MJX ant (contacts), and the reach
     # tasks' with the PyBullet-like motors; about 20 s of compile per size on an H100
     run envstep-push 150 python benchmarks/env_step.py --env panda-push --brax-peer ant \
