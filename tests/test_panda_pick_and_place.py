@@ -6,8 +6,6 @@ process (x64 is process-wide). Resets' draws are checked on `sample_task` alone,
 compiles in a second.
 """
 
-import os
-
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -240,17 +238,11 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-# A vmapped mjx.step over this episode's 1,000 states hangs now and then on 2 CPU cores
-# (jaxlib 0.10: every XLA thread idle, the result never ready; seen in process and in
-# fresh processes, single-threaded Eigen too), which would stall CI. The figures in the
-# docstrings were measured; MJXHER_ONE_STEP_PARITY=1 runs the check.
-one_step_parity = pytest.mark.skipif(
-    os.environ.get("MJXHER_ONE_STEP_PARITY") != "1",
-    reason="vmapped mjx.step may hang on CPU (jaxlib 0.10); MJXHER_ONE_STEP_PARITY=1 runs it",
-)
-
-
-@one_step_parity
+# Marked slow, so CI leaves it out: a vmapped mjx.step over this episode's 1,000 states
+# hangs now and then on 2 CPU cores (jaxlib 0.10: every XLA thread idle, the result never
+# ready; in process and in fresh processes, single-threaded Eigen too). The figures in
+# the docstrings were measured with it on.
+@pytest.mark.slow
 def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
     """From each of the replayed episode's 1,000 states, one 2 ms step: MJX and C
     (float64), MJX in float32 here and in float64 in a fresh process (x64 on).

@@ -5,8 +5,6 @@ mjx.step for the one-step comparison; the float64 comparison compiles its own in
 fresh process (x64 is process-wide), from C states this module saves.
 """
 
-import os
-
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -202,17 +200,11 @@ def quantiles(errors):
     return np.quantile(errors, [0.5, 0.99, 1.0])
 
 
-# A vmapped mjx.step over this episode's 1,000 states hangs now and then on 2 CPU cores
-# (jaxlib 0.10: every XLA thread idle, the result never ready; seen in process and in
-# fresh processes, single-threaded Eigen too), which would stall CI. The figures in the
-# docstrings were measured; MJXHER_ONE_STEP_PARITY=1 runs the check.
-one_step_parity = pytest.mark.skipif(
-    os.environ.get("MJXHER_ONE_STEP_PARITY") != "1",
-    reason="vmapped mjx.step may hang on CPU (jaxlib 0.10); MJXHER_ONE_STEP_PARITY=1 runs it",
-)
-
-
-@one_step_parity
+# Marked slow, so CI leaves it out: a vmapped mjx.step over this episode's 1,000 states
+# hangs now and then on 2 CPU cores (jaxlib 0.10: every XLA thread idle, the result never
+# ready; in process and in fresh processes, single-threaded Eigen too). The figures in
+# the docstrings were measured with it on.
+@pytest.mark.slow
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
     """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
 
@@ -226,7 +218,6 @@ def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
 
 F64_SCRIPT = """
 import json
-import os
 import sys
 import numpy as np
 sys.path.insert(0, "tests")
@@ -238,7 +229,7 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-@one_step_parity
+@pytest.mark.slow
 def test_one_mjx_step_is_c_mujocos_float64(c_states, tmp_path):
     """The same with x64 on, in a fresh process. Measured (the script run by hand on the
     states this test saves; inside pytest once its process hung at 0% CPU, see
