@@ -13,13 +13,19 @@ def reacher():
 
 @pytest.fixture(scope="session", autouse=True)
 def compilation_cache(tmp_path_factory):
-    """A persistent XLA cache for the session: identical programs (a resumed run, a
-    sweep row's single-run twin) compile once. MJX programs take a minute on 2 cores."""
+    """A persistent XLA cache for the run, shared by the xdist workers: identical programs
+    (a resumed run, a sweep row's single-run twin) compile once. MJX programs take a
+    minute on 2 cores."""
     import os
 
     import jax
 
-    cache = str(tmp_path_factory.mktemp("xla_cache"))
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # one cache for all workers of the run
+        root = root.parent
+    cache = root / "xla_cache"
+    cache.mkdir(exist_ok=True)
+    cache = str(cache)
     os.environ["JAX_COMPILATION_CACHE_DIR"] = cache  # train.py subprocesses: this one, not ~/.cache
     jax.config.update("jax_compilation_cache_dir", cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)

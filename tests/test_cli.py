@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from protocols import cli
 
 from mjxher.config import TrainConfig
 
@@ -41,16 +42,24 @@ def test_help_documents_every_option():
     ],
 )
 def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
-    out = run_cli("report", *args, "--out-dir", str(tmp_path))
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], out.stderr
+    # train.py's main in this process: a fresh one costs ~20 s of imports on 2 cores, and
+    # test_a_bad_value_ends_the_process_with_one_line checks the process itself
+    code, _, err = cli("report", *args, "--out-dir", tmp_path)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], err
     assert not any(tmp_path.iterdir())  # nothing was written, nothing compiled
 
 
+def test_a_bad_value_ends_the_process_with_one_line(tmp_path):
+    out = run_cli("report", "--gamma", "1.5", "--out-dir", str(tmp_path))
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr == "error: --gamma must be in (0, 1], got 1.5\n"
+
+
 def test_options_without_a_subcommand_apply_to_quick(tmp_path):
-    out = run_cli("--k", "-2", "--out-dir", str(tmp_path))
-    assert out.returncode == 2 and "--k must be >= 0" in out.stderr
+    code, _, err = cli("--k", "-2", "--out-dir", tmp_path)
+    assert code == 2 and "--k must be >= 0" in err
 
 
 def test_unparsable_value_is_refused_by_the_parser():
