@@ -165,6 +165,9 @@ def test_scripted_episodes_follow_the_mjx_panda(envs, steps):
           f"{float((r_ours == r_mjx).mean()):.4f}")  # fmt: skip
     assert error < 1e-5  # measured 3.0e-7 m
     assert (r_ours == r_mjx).mean() > 0.999  # a rare float32 tie at the threshold
+    # The MJX Panda's own scripted success (test_panda_env runs 1,000 closed-form ones)
+    print(f"MJX final-step success {float((r_mjx[-1] == 0).mean()):.3f} of {BATCH}")
+    assert (r_mjx[-1] == 0).mean() >= 0.98
 
 
 def _edited(edit):

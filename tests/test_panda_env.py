@@ -174,7 +174,12 @@ def test_target_height_is_clipped_at_the_table(env, start, step):
     assert -2e-3 < z < 2e-3, z
 
 
-def test_scripted_policy_reaches_the_goal(env):
+def test_scripted_policy_reaches_the_goal():
+    """1,000 closed-form episodes. The MJX Panda runs 64 of the same policy in
+    test_panda_analytic, which pins the two together step by step and checks its success:
+    compiling this rollout for MJX too took 100 s of CI's two cores."""
+    env = PandaReachAnalytic()
+
     @jit
     def final_success(keys):
         state = jax.vmap(env.reset)(keys)
@@ -188,9 +193,7 @@ def test_scripted_policy_reaches_the_goal(env):
         obs = state.obs
         return env.success(env.achieved_goal(obs), env.desired_goal(obs)), state.reward
 
-    # 1,000 closed-form episodes; 200 of MJX's, whose 20 substeps x 50 steps of 1,000
-    # envs ran for minutes on CI's two cores (test_panda_analytic pins the two together).
-    episodes = 200 if env.backend == "mjx" else 1000
+    episodes = 1000
     success, reward = final_success(jax.random.split(jax.random.PRNGKey(2), episodes))
     print(f"scripted policy: final-step success {float(success.mean()):.3f} over {episodes}")
     assert success.mean() >= 0.99
