@@ -216,30 +216,31 @@ def test_a_diverging_run_is_marked_and_the_others_are_unharmed(tmp_path):
     ]
 
 
+SHARDED_GRID = ("strategy=future,final,kfinal",)
 SHARDED_SCRIPT = """
-import dataclasses, json, sys
+import json, sys
 from mjxher import TrainConfig
 from mjxher.grid import SweepConfig
 from mjxher.sweep import run_sweep
 base = TrainConfig(**json.loads(sys.argv[1]), out_dir=sys.argv[2])
-results = {}
-for devices in (4, 1):
-    sweep = SweepConfig(base=base, grid=("strategy=future,final,kfinal",), devices=devices,
-                        name=f"d{devices}")
-    results[devices] = run_sweep(sweep, print_fn=lambda *_: None)["rows"]
-print(json.dumps(results))
+sweep = SweepConfig(base=base, grid=tuple(json.loads(sys.argv[3])), devices=4, name="d4")
+print(json.dumps(run_sweep(sweep, print_fn=lambda *_: None)["rows"]))
 """
 
 
 def test_sharded_sweep_equals_unsharded(tmp_path):
-    """Three runs over four CPU devices (one padding run) against one device."""
+    """Three runs over four CPU devices (one padding run) in a fresh process, against one
+    device here: test_distributed's one-process sweep, so the shared compile cache may
+    hold it."""
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     settings = {k: v for k, v in dataclasses.asdict(TINY).items() if k != "out_dir"}
-    results = run_script(
-        SHARDED_SCRIPT, json.dumps(settings), tmp_path, XLA_FLAGS=flags, JAX_PLATFORMS="cpu"
+    grid = json.dumps(SHARDED_GRID)
+    sharded = run_script(
+        SHARDED_SCRIPT, json.dumps(settings), tmp_path, grid, XLA_FLAGS=flags, JAX_PLATFORMS="cpu"
     )
-    sharded, single = results["4"], results["1"]
-    assert len(sharded) == len(single) == 3
-    for a, b in zip(sharded, single, strict=True):
+    base = dataclasses.replace(TINY, out_dir=tmp_path)
+    single = run_sweep(SweepConfig(base=base, grid=SHARDED_GRID, name="d1"), lambda *_: None)
+    assert len(sharded) == len(single["rows"]) == 3
+    for a, b in zip(sharded, single["rows"], strict=True):
         for name in COMPARED:
             np.testing.assert_allclose(a[name], b[name], rtol=1e-5, atol=1e-6, err_msg=name)
