@@ -29,7 +29,18 @@ STRIKE_TRAVEL = 0.026  # s: the puck's travel within the strike's step over its 
 # The striker waits at the strike point until the strike needs this speed: the later the
 # strike, the less a speed error moves the puck's final position.
 STRIKE_SPEED = 0.7
-FIRST_FRACTION = 0.87  # of the speed, for the first strike; the next step tops it up
+# The arm's response to a strike, its puck speed over STRIKE_V's, depends on the pose:
+# weaker the farther the ee is from the arm's base (ARM_BASE, panda-gym's
+# base_position) and the more the strike points away from it (presumably: the motors
+# saturate, and near the edge of reach the IK's damping bounds the step). A
+# least-squares fit of RESPONSE[0] + RESPONSE[1] r + RESPONSE[2] cos(angle), r the ee's
+# distance from the base, over the first strikes of the earlier striker (one strike,
+# 87% of the speed, then a top-up) in the test's 64 episodes (MJX float32): the ratio
+# ran 0.52 to 1.09, the fit leaves 3.7% (std). Checked on 64 episodes of another key
+# (docs/TASKS.md).
+ARM_BASE = (-0.6, 0.0)
+RESPONSE = (2.676, -1.479, -1.053)
+RESPONSE_RANGE = (0.4, 1.3)  # bounds on the fit outside its data (0.52 to 1.09)
 
 
 def slide_table(v_max=2.5, n_v=251, n_steps=60, substeps=20) -> tuple[np.ndarray, np.ndarray]:
@@ -95,10 +106,20 @@ def ready_to_strike(obs: jax.Array) -> jax.Array:
     return low & ee_still & puck_still & (error < 0.0015) & (obs[..., 8:9] < 0.016)
 
 
+def strike_response(ee_xy: jax.Array, u: jax.Array) -> jax.Array:
+    """The puck's speed after a strike from the ee at `ee_xy` along the unit `u`, over
+    STRIKE_V's (which were measured at one pose): `[..., 1]`, RESPONSE's fit."""
+    radial = ee_xy - jnp.asarray(ARM_BASE)
+    r = jnp.linalg.norm(radial, axis=-1, keepdims=True)
+    outward = jnp.sum(u * radial, axis=-1, keepdims=True) / r
+    return jnp.clip(RESPONSE[0] + RESPONSE[1] * r + RESPONSE[2] * outward, *RESPONSE_RANGE)
+
+
 def scripted_action(obs: jax.Array, t: jax.Array) -> jax.Array:
-    """Move behind the puck (seen from the goal), lower, strike it toward the goal with
-    the speed that brings it there by the episode's end (step `t` of 50): `[..., 3]`.
-    While the puck moves (or lies within 1.5 cm of the goal) the ee lifts away."""
+    """Move behind the puck (seen from the goal), lower, strike it toward the goal once,
+    with the speed that brings it there by the episode's end (step `t` of 50), the
+    strike scaled by the arm's response in that pose: `[..., 3]`. While the puck moves
+    (or lies within 1.5 cm of the goal) the ee lifts away."""
     ee, puck = obs[..., 0:3], obs[..., 6:9]
     u, distance, behind = _strike_point(obs)
     error = jnp.linalg.norm(ee[..., :2] - behind, axis=-1, keepdims=True)
@@ -108,23 +129,7 @@ def scripted_action(obs: jax.Array, t: jax.Array) -> jax.Array:
     steps_left = 49 - jnp.asarray(t)
     speed = needed_speed(distance[..., 0], steps_left)
     speed = needed_speed(distance[..., 0] - STRIKE_TRAVEL * speed, steps_left)[..., None]
-    # The arm's response to a strike differs with its pose by +-15%: strike first for
-    # FIRST_FRACTION of the speed, then top it up in the next step, the strike scaled by
-    # the response that the first one showed.
-    along = jnp.sum(obs[..., 12:14] * u, axis=-1, keepdims=True)
-    response = along / (FIRST_FRACTION * speed)
-    first = strike_distance(FIRST_FRACTION * speed)
-    # from the moving ee the strike adds to its speed (measured in C: within ~10%)
-    ee_along = jnp.sum(obs[..., 3:5] * u, axis=-1, keepdims=True)
-    top_up = strike_distance((speed - ee_along) / jnp.maximum(response, 0.5))
-    gap = jnp.sum((puck[..., :2] - ee[..., :2]) * u, axis=-1, keepdims=True)
-    topping = (
-        (along > 0.5 * FIRST_FRACTION * speed)
-        & (along < 0.97 * speed)
-        & (gap < CONTACT + 0.03)
-        & (ee[..., 2:3] < STRIKE_HEIGHT + 0.005)
-    )
-    size = jnp.where(topping, top_up, first)
+    size = strike_distance(speed / strike_response(ee[..., :2], u))
     strike = jnp.concatenate([ee[..., :2] + size * u, jnp.full_like(distance, STRIKE_HEIGHT)], -1)
     # the approach: above the strike point, then down onto it; away from the puck low
     near_puck = jnp.linalg.norm(ee[..., :2] - puck[..., :2], axis=-1, keepdims=True) < 0.075
@@ -139,7 +144,6 @@ def scripted_action(obs: jax.Array, t: jax.Array) -> jax.Array:
     strike_now = ready_to_strike(obs) & (late | (steps_left < 2))
     target = jnp.where(strike_now, strike, jnp.where(lift, up, approach))
     target = jnp.where(moving | (distance < 0.015), up, target)
-    target = jnp.where(topping, strike, target)
     move = target - ee
     # lowering: at most 3 cm per step, 1.5 cm near the table (else the arm overshoots)
     move = move.at[..., 2].max(jnp.where(ee[..., 2] < 0.05, -0.015, -0.03))

@@ -25,7 +25,7 @@ GOAL_X = 0.4  # slide.py: goal_x_offset
 START_Z = 0.03  # slide.py: object_size / 2, for the puck's start and the goal
 REST_Z = 0.015  # the puck's half height: its centre at rest on the table
 EE, PUCK, GOAL = slice(0, 3), slice(6, 9), slice(18, 21)
-SCRIPTED_SUCCESS = 0.6  # measured 67.2% (test_scripted_striker_solves_the_task)
+SCRIPTED_SUCCESS = 0.9  # measured 98.4% (test_scripted_striker_solves_the_task)
 
 
 @pytest.fixture(scope="module")
@@ -139,11 +139,11 @@ def test_goal_interface(env, scripted):
 
 
 def test_scripted_striker_solves_the_task(scripted):
-    """Behind the puck, lower, strike it toward the goal, top its speed up once: the
-    task is solvable as defined. Measured: 67.2% of these 64 episodes in MJX (float32;
-    final distance median 3.8 cm, 90th percentile 10.9 cm); the same striker in C
-    MuJoCo (float64) 7 of 12 other episodes. The brief asked for >= 90%: not met, the
-    arm's response to a strike varies with its pose (docs/panda_slide_section.md)."""
+    """Behind the puck, lower, strike it toward the goal once, the strike scaled by the
+    arm's response in that pose: the task is solvable as defined. Measured: 98.4% of
+    these 64 episodes in MJX (float32; final distance median 2.3 cm, 90th percentile
+    4.0 cm); 96.9% of 64 episodes of another key (PRNGKey(1); median 2.3 cm, 90th
+    percentile 3.7 cm). See docs/TASKS.md."""
     obs0, obs, _ = scripted
     final = np.linalg.norm(obs[:, -1, PUCK] - obs[:, -1, GOAL], axis=-1)
     start = np.linalg.norm(obs0[:, PUCK] - obs0[:, GOAL], axis=-1)
@@ -187,7 +187,7 @@ def c_states(env, scripted):
 
 def test_c_mujoco_replays_mjx_episode(scripted, c_states):
     """The first episode's MJX actions replayed with C MuJoCo stepping the physics.
-    Measured: the ee follows MJX's to 1.1e-5 m, the struck puck ends 6.5e-4 m apart."""
+    Measured: the ee follows MJX's to 3.4e-5 m, the struck puck ends 5.1e-4 m apart."""
     _, obs, _ = scripted
     c = c_states[1][1:]
     ee = np.abs(c[:, EE] - obs[0, :, EE]).max(-1)
