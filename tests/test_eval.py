@@ -4,11 +4,8 @@ the exported policy against the checkpoint's, videos, and the clear errors.
 A tiny closed-form Reacher run and sweep (compiled in seconds) stand in for real ones;
 the transfer tests use the committed exported policies of a real run."""
 
-import contextlib
 import csv
 import dataclasses
-import importlib.util
-import io
 import json
 import os
 import subprocess
@@ -18,6 +15,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from protocols import cli, one_error_line
 
 from mjxher import TrainConfig, Trainer
 from mjxher.evaluate import EvalConfig, find_run, restore_policy, saved_epochs
@@ -54,35 +52,11 @@ def sweep_dir(tmp_path_factory) -> Path:
     return out / "sw"
 
 
-def _load_train_py():
-    spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-TRAIN_PY = _load_train_py()
-
-
-def in_process(*args) -> subprocess.CompletedProcess:
-    """train.py's main in this process (no new interpreter to start), as a finished run."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = TRAIN_PY.main([str(arg) for arg in args])
-    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
-
-
 def run_cli(*args, **env):
     return subprocess.run(
         [sys.executable, "train.py", *map(str, args)], cwd=ROOT, capture_output=True,
         text=True, timeout=600, env={**os.environ, **env},
     )  # fmt: skip
-
-
-def one_error_line(out) -> str:
-    lines = out.stderr.strip().splitlines()
-    assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), out.stderr
-    return lines[0]
 
 
 def test_eval_reports_the_last_or_a_chosen_epoch(run_dir):
@@ -171,14 +145,18 @@ def test_bad_input_gives_one_error_line_and_exit_2(args, message, run_dir, sweep
     nockpt.mkdir()
     (nockpt / "config.json").write_text((run_dir / "config.json").read_text())
     names = {"tmp": tmp_path, "run": run_dir, "sweep": sweep_dir, "nockpt": nockpt}
-    line = one_error_line(in_process(*(arg.format(**names) for arg in args)))
+    code, _, err = cli(*(arg.format(**names) for arg in args))
+    assert code == 2
+    line = one_error_line(err)
     assert message.format(**names) in line, line
     assert not (tmp_path / "p.npz").exists()
 
 
 def test_the_command_line_prints_nothing_but_the_error(run_dir):
     """In a fresh process, where orbax's own notices would reach stderr too."""
-    line = one_error_line(run_cli("eval", run_dir, "--epoch", "7"))
+    done = run_cli("eval", run_dir, "--epoch", "7")
+    assert done.returncode == 2
+    line = one_error_line(done.stderr)
     assert line == f"error: --epoch 7: {run_dir} has checkpoints of epochs 1, 2"
 
 

@@ -83,6 +83,7 @@ def jit(fn):
     return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
 
 
+@pytest.mark.slow  # a fresh x64 process; the float32 episodes below pin it to MJX in use
 def test_dynamics_match_mujoco_c_in_float64():
     """300 random states (angles over the joint ranges, speeds to 3 rad/s, torques past
     the motors' range too): mass matrix, gravity, all bias forces, mj_forward's qacc

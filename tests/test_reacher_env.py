@@ -233,7 +233,7 @@ def test_reset_draws_targets_uniformly_on_the_disc(reacher):
 
 
 def test_goal_interface_follows_listing_2(reacher):
-    obs = reacher.reset(jax.random.PRNGKey(3)).obs
+    obs = jax.jit(reacher.reset)(jax.random.PRNGKey(3)).obs  # eager MJX: many small compiles
     goal = jnp.array([0.05, -0.12])
     moved = reacher.replace_goal(obs, goal)
     np.testing.assert_allclose(reacher.desired_goal(moved), goal)
