@@ -226,9 +226,13 @@ def test_goal_interface_and_reward(env, env_class, start):
         env_class(control="torque")
 
 
-def test_joint_control(env_class, start):
-    env = env_class(control="joints")
+def test_joint_control():
+    """On the closed form: its joint targets and motors are the MJX env's own code, and
+    test_panda_analytic pins its physics to MJX's (an MJX program of this step compiled
+    for a minute on CI's two cores)."""
+    env = PandaReachAnalytic(control="joints")
     assert (env.action_size, env.observation_size) == (7, 9)
+    start = jit(env.reset)(jax.random.PRNGKey(0))
     step = jit(jax.vmap(env.step, in_axes=(None, 0)))
     actions = jnp.concatenate([jnp.zeros((1, 7)), jnp.eye(7), -jnp.eye(7)])
     moved = np.asarray(step(start, actions).pipeline_state.qpos - start.pipeline_state.qpos)
