@@ -38,15 +38,17 @@ def compilation_cache(tmp_path_factory):
 SLOWEST_FIRST = (
     "test_panda_env.py",
     "test_sweep.py",
+    "test_panda_learning.py",
+    "test_training.py",
     "test_panda_push.py",
-    "test_panda_analytic.py",
+    "test_panda_pick_and_place.py",
     "test_reacher_env.py",
     "test_panda_slide.py",
+    "test_reacher_analytic.py",
+    "test_panda_motion.py",
     "test_eval.py",
-    "test_training.py",
-    "test_cli.py",
-    "test_panda_pick_and_place.py",
-    "test_panda_learning.py",
+    "test_panda_analytic.py",
+    "test_panda_gym_transfer.py",
     "test_distributed.py",
 )
 
