@@ -51,6 +51,7 @@ def test_accelerations_match_mujoco_c_with_and_without_the_limit():
     assert result["error"] < 1e-12
 
 
+@pytest.mark.slow  # both backends' float32 episodes are held to Gymnasium's in test_reacher_env
 def test_follows_the_mjx_reacher_in_float32(reacher):
     """Random-policy episodes from the same resets: the two backends agree as closely
     as float32 lets two orders of arithmetic agree (measured: 5.5e-5, the fingertip

@@ -53,10 +53,7 @@ def test_observations_match_gymnasium_reacher_v5(env_name):
     assert errors["obs"] < 1e-6 and errors["fingertip"] < 1e-7
 
 
-# MJX's float32 run is slow: its float64 twin above and the closed form's float32 run here
-@pytest.mark.parametrize(
-    "env_name", [pytest.param("reacher", marks=pytest.mark.slow), "reacher-analytic"]
-)
+@pytest.mark.parametrize("env_name", ["reacher", "reacher-analytic"])
 def test_observations_float32_stay_close(env_name):
     """Training runs in float32: over the 576 episodes the velocities (up to 43 rad/s)
     drift most, by ~2e-4, the fingertip by ~5e-6 m. With MuJoCo's warm-started solver

@@ -228,10 +228,10 @@ print(json.dumps(run_sweep(sweep, print_fn=lambda *_: None)["rows"]))
 """
 
 
+@pytest.mark.slow  # test_distributed shards the same three runs (one padding) over two devices
 def test_sharded_sweep_equals_unsharded(tmp_path):
-    """Three runs over four CPU devices (one padding run) in a fresh process, against one
-    device here: test_distributed's one-process sweep, so the shared compile cache may
-    hold it."""
+    """Three runs over four CPU devices of one process (one padding run), in a fresh
+    process, against one device here (test_distributed's one-process sweep)."""
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     settings = {k: v for k, v in dataclasses.asdict(TINY).items() if k != "out_dir"}
     grid = json.dumps(SHARDED_GRID)
