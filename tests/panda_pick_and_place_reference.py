@@ -2,10 +2,8 @@
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
-from mujoco import mjx
-from panda_push_reference import jit
+from object_tasks import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 from envs.panda_pick_and_place import FINGERS, N_ARM
 
@@ -59,73 +57,57 @@ def scripted_action(obs: jax.Array) -> jax.Array:
     return jnp.concatenate([jnp.clip(move / 0.05, -1.0, 1.0), grip], axis=-1)
 
 
+class PickSim(CSim):
+    """CSim with the fingers: an action's last entry sets their targets, and each 2 ms
+    step's ctrl is the arm's motor torques and the fingers' forces."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self._finger_targets = jit(env._finger_targets)
+
+        def control(qpos, qvel, arm, fingers):
+            """One 2 ms step's ctrl: the arm's motor torques and the fingers' forces."""
+            torques = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], arm)
+            forces = env._finger_forces(qpos[FINGERS], qvel[FINGERS], fingers)
+            return jnp.concatenate([torques, forces])
+
+        self._control = jit(control)
+
+    def targets(self, action):
+        d, x = self.d, jax_float
+        arm = self._joint_targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action[:-1]))
+        return arm, self._finger_targets(x(d.qpos[FINGERS]), x(action[-1]))
+
+    def set_inputs(self, targets):
+        self.d.ctrl[:] = self._control(jax_float(self.d.qpos), jax_float(self.d.qvel), *targets)
+
+
+STATE_FIELDS = ("qpos", "qvel", "ctrl", "qacc_warmstart")
+
+
 def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions=None, states=None):
     """Observations `[T + 1, 22]` and actions `[T, 4]` of an episode from rest at `qpos`
     (16), the physics stepped by C MuJoCo (float64) on the env's MjModel, the control
     computed by the env's own JAX functions in JAX's precision: these `actions`, or the
     scripted picker's. `states`: a dict to fill with every 2 ms state (qpos, qvel, ctrl,
     the solver's warm start) before its step."""
-    m = env.mj_model
-    d = mujoco.MjData(m)
-    d.qpos[:], d.mocap_pos[0] = qpos, goal
-    mujoco.mj_forward(m, d)
-    arm_targets, finger_targets = jit(env._joint_targets), jit(env._finger_targets)
+    policy = jit(scripted_action)
 
-    @jit
-    def control(qpos, qvel, arm, fingers):
-        """One 2 ms step's ctrl: the arm's motor torques and the fingers' forces."""
-        torques = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], arm)
-        forces = env._finger_forces(qpos[FINGERS], qvel[FINGERS], fingers)
-        return jnp.concatenate([torques, forces])
+    def act(obs, t):
+        return np.clip(policy(jax_float(obs)) if actions is None else actions[t], -1.0, 1.0)
 
-    observe, policy = jit(env._observation_of), jit(scripted_action)
-    dtype = jnp.zeros(()).dtype  # float64 with x64 on
-
-    def x(a):
-        return jnp.asarray(a, dtype)
-
-    out, taken = [np.asarray(observe(x(d.qpos), x(d.qvel), x(goal)))], []
-    for t in range(env.episode_length):
-        action = np.clip(policy(x(out[-1])) if actions is None else actions[t], -1.0, 1.0)
-        taken.append(np.asarray(action))
-        arm = arm_targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action[:-1]))
-        fingers = finger_targets(x(d.qpos[FINGERS]), x(action[-1]))
-        for _ in range(env.n_substeps):
-            d.ctrl[:] = control(x(d.qpos), x(d.qvel), arm, fingers)
-            if states is not None:
-                for name in ("qpos", "qvel", "ctrl", "qacc_warmstart"):
-                    states.setdefault(name, []).append(getattr(d, name).copy())
-            mujoco.mj_step(m, d)
-        out.append(np.asarray(observe(x(d.qpos), x(d.qvel), x(goal))))
-    return np.stack(out), np.stack(taken)
+    fields = () if states is None else STATE_FIELDS
+    obs, taken, recorded = run_c_episode(PickSim(env), qpos, goal, act, fields)
+    if states is not None:
+        states.update(recorded)
+    return obs, taken
 
 
 def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
     """From each state, one mj_step (C) and one mjx.step (in JAX's precision): the
     largest differences after it of the cube's position (m), the arm's joint angles
     (rad) and the fingers' positions (m), one per state."""
-    m = env.mj_model
-    d = mujoco.MjData(m)
-    names = ("qpos", "qvel", "ctrl", "qacc_warmstart")
-    c_qpos = []
-    for i in range(len(states["qpos"])):
-        for name in names:
-            getattr(d, name)[:] = states[name][i]
-        d.mocap_pos[0] = goal
-        mujoco.mj_step(m, d)
-        c_qpos.append(d.qpos.copy())
-    c_qpos = np.stack(c_qpos)
-    dtype = jnp.zeros(()).dtype
-
-    def mjx_step(qpos, qvel, ctrl, warm):
-        data = mjx.make_data(env.model).replace(
-            qpos=qpos, qvel=qvel, ctrl=ctrl, qacc_warmstart=warm,
-            mocap_pos=jnp.asarray(goal, dtype)[None],
-        )  # fmt: skip
-        return mjx.step(env.model, data).qpos
-
-    batch = (jnp.asarray(np.stack(states[k]), dtype) for k in names)
-    error = np.abs(np.asarray(jit(jax.vmap(mjx_step))(*batch)) - c_qpos)
+    error = one_step_qpos_errors(env, states, STATE_FIELDS, goal)
     start = env._object_qpos
     return {
         "cube": error[:, start : start + 3].max(-1),

@@ -2,11 +2,9 @@
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
-from mujoco import mjx
+from object_tasks import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
-from envs.panda import XLA_CPU_OPTIONS
 from envs.panda_push import N_ARM
 
 BEHIND = 0.045  # m from the cube's centre to the ee's, behind it, before pushing
@@ -18,11 +16,6 @@ CONTACT = 0.031  # m from the cube's centre to the ee's when the fingers touch i
 FRICTION = 0.25  # cube-table (the mu in the slide's v^2 / (2 mu g))
 STOP_SHORT = 0.02  # m: a sliding cube that would stop nearer the goal than this is left alone
 DONE = 0.03  # m from the goal: lift away (the threshold is 0.05)
-
-
-def jit(fn):
-    """jax.jit without XLA's new CPU fusion emitters (envs/panda.py says why)."""
-    return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
 
 
 def scripted_action(obs: jax.Array) -> jax.Array:
@@ -78,84 +71,33 @@ def scripted_action(obs: jax.Array) -> jax.Array:
     return jnp.clip(move / 0.05, -1.0, 1.0)
 
 
+STATE_FIELDS = ("qpos", "qvel", "ctrl", "qacc_warmstart")
+
+
 def c_scripted_states(env, qpos: np.ndarray, goal: np.ndarray) -> dict:
     """Every 2 ms state of a scripted episode from rest at `qpos` (14), stepped by C
     MuJoCo (float64) on the env's MjModel, the control computed by the env's own JAX
     functions: qpos, qvel, ctrl (the motors' torques for the coming step) and the
     solver's warm start, `[T x substeps, ...]`."""
-    m = env.mj_model
-    d = mujoco.MjData(m)
-    d.qpos[:], d.mocap_pos[0] = qpos, goal
-    mujoco.mj_forward(m, d)
-    targets, torques = jit(env._joint_targets), jit(env._motor_torques)
-    observe, policy = jit(env._observation_of), jit(scripted_action)
-    states = {"qpos": [], "qvel": [], "ctrl": [], "qacc_warmstart": []}
-    for _ in range(env.episode_length):
-        action = policy(observe(d.qpos, d.qvel, goal))
-        target = targets(d.qpos[:N_ARM], d.qvel[:N_ARM], action)
-        for _ in range(env.n_substeps):
-            d.ctrl[:] = torques(d.qpos[:N_ARM], d.qvel[:N_ARM], target)
-            for name, values in states.items():
-                values.append(getattr(d, name).copy())
-            mujoco.mj_step(m, d)
-    return {name: np.stack(values) for name, values in states.items()}
+    policy = jit(scripted_action)
+
+    def act(obs, _):
+        return policy(jax_float(obs))
+
+    return run_c_episode(CSim(env), qpos, goal, act, STATE_FIELDS)[2]
 
 
 def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
     """From each state, one mj_step (C) and one mjx.step (in JAX's precision): the
     largest differences of the cube's position (m) and of the arm's joint angles (rad)
     after it, one per state."""
-    m = env.mj_model
-    d = mujoco.MjData(m)
-    c_qpos = []
-    for i in range(len(states["qpos"])):
-        for name, values in states.items():
-            getattr(d, name)[:] = values[i]
-        d.mocap_pos[0] = goal
-        mujoco.mj_step(m, d)
-        c_qpos.append(d.qpos.copy())
-    c_qpos = np.stack(c_qpos)
-    dtype = jnp.zeros(()).dtype  # float64 with x64 on
-
-    def mjx_step(qpos, qvel, ctrl, warm):
-        data = mjx.make_data(env.model).replace(
-            qpos=qpos,
-            qvel=qvel,
-            ctrl=ctrl,
-            qacc_warmstart=warm,
-            mocap_pos=jnp.asarray(goal, dtype)[None],
-        )
-        return mjx.step(env.model, data).qpos
-
-    names = ("qpos", "qvel", "ctrl", "qacc_warmstart")
-    mjx_qpos = np.asarray(jit(jax.vmap(mjx_step))(*(jnp.asarray(states[k], dtype) for k in names)))
-    error = np.abs(mjx_qpos - c_qpos)
+    error = one_step_qpos_errors(env, states, STATE_FIELDS, goal)
     start = env._object_qpos
     return {"cube": error[:, start : start + 3].max(-1), "arm": error[:, :N_ARM].max(-1)}
 
 
-def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions: np.ndarray):
+def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """Observations `[T + 1, 21]` of the episode from rest at `qpos` (14) under these
     actions `[T, 3]`, the physics stepped by C MuJoCo (float64) on the env's MjModel and
     the control computed by the env's own JAX functions, in JAX's precision."""
-    m = env.mj_model
-    d = mujoco.MjData(m)
-    d.qpos[:], d.mocap_pos[0] = qpos, goal
-    mujoco.mj_forward(m, d)
-    targets, torques = jit(env._joint_targets), jit(env._motor_torques)
-    observe = jit(env._observation_of)
-    dtype = jnp.zeros(()).dtype  # float64 with x64 on
-
-    def obs():
-        return np.asarray(observe(*(jnp.asarray(x, dtype) for x in (d.qpos, d.qvel, goal))))
-
-    out = [obs()]
-    for action in actions:
-        target = targets(*(jnp.asarray(x, dtype) for x in (d.qpos[:N_ARM], d.qvel[:N_ARM], action)))
-        for _ in range(env.n_substeps):
-            d.ctrl[:] = torques(
-                jnp.asarray(d.qpos[:N_ARM], dtype), jnp.asarray(d.qvel[:N_ARM], dtype), target
-            )
-            mujoco.mj_step(m, d)
-        out.append(obs())
-    return np.stack(out)
+    return run_c_episode(CSim(env), qpos, goal, lambda _, t: actions[t])[0]

@@ -4,10 +4,8 @@ import copy
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
-from mujoco import mjx
-from panda_push_reference import jit
+from object_tasks import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 from envs.panda_push import N_ARM
 from envs.panda_slide import DAMPING_K1, DAMPING_K2
@@ -150,47 +148,27 @@ def scripted_action(obs: jax.Array, t: jax.Array) -> jax.Array:
     return jnp.clip(move / 0.05, -1.0, 1.0)
 
 
-class CSim:
-    """An episode's physics in C MuJoCo (float64) on the env's MjModel, the control,
-    damping and table plane computed by the env's own JAX functions."""
+class SlideSim(CSim):
+    """CSim with the damping and the table plane, each 2 ms step computed by the env's
+    own JAX functions as the motors' torques are."""
 
     def __init__(self, env):
-        self.env, self.m = env, env.mj_model
-        self.d = mujoco.MjData(self.m)
-        self._targets, self._observe = jit(env._joint_targets), jit(env._observation_of)
+        super().__init__(env)
 
         def inputs(qpos, qvel, target):
             ctrl = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], target)
             return ctrl, env._damping(qpos, qvel), env._table_top(qpos)
 
         self._inputs = jit(inputs)
-        self.dtype = jnp.zeros(()).dtype  # float64 with x64 on
 
-    def reset(self, qpos: np.ndarray, goal: np.ndarray):
-        self.d = mujoco.MjData(self.m)
-        self.d.qpos[:], self.d.mocap_pos[0] = qpos, goal
-        self.d.mocap_pos[1] = np.asarray(self.env._table_top(self._x(self.d.qpos)))
-        mujoco.mj_forward(self.m, self.d)
+    def place_scene(self):
+        """The table plane's mocap, where the env's reset puts it."""
+        self.d.mocap_pos[1] = np.asarray(self.env._table_top(jax_float(self.d.qpos)))
 
-    def _x(self, a):
-        return jnp.asarray(a, self.dtype)
-
-    def obs(self) -> np.ndarray:
+    def set_inputs(self, targets):
         d = self.d
-        return np.asarray(self._observe(self._x(d.qpos), self._x(d.qvel), self._x(d.mocap_pos[0])))
-
-    def step(self, action, record=None):
-        """One env step (20 substeps); `record`: a dict of lists that gets each 2 ms
-        step's inputs (qpos, qvel, ctrl, xfrc_applied, mocap_pos, warm start)."""
-        d, x = self.d, self._x
-        target = self._targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action))
-        for _ in range(self.env.n_substeps):
-            ctrl, applied, table = self._inputs(x(d.qpos), x(d.qvel), target)
-            d.ctrl[:], d.xfrc_applied[:], d.mocap_pos[1] = ctrl, applied, table
-            if record is not None:
-                for name, values in record.items():
-                    values.append(getattr(d, name).copy())
-            mujoco.mj_step(self.m, d)
+        ctrl, applied, table = self._inputs(jax_float(d.qpos), jax_float(d.qvel), targets)
+        d.ctrl[:], d.xfrc_applied[:], d.mocap_pos[1] = ctrl, applied, table
 
 
 STATE_FIELDS = ("qpos", "qvel", "ctrl", "xfrc_applied", "mocap_pos", "qacc_warmstart")
@@ -200,39 +178,20 @@ def c_scripted_episode(env, qpos: np.ndarray, goal: np.ndarray, record=False):
     """The scripted striker's episode from rest at `qpos` (14) in C MuJoCo: observations
     `[T + 1, 21]`, and with `record` every 2 ms step's state `[T x 20, ...]` (for the
     striker's success in C, measured outside the tests: 30 s an episode)."""
-    sim, policy = CSim(env), jit(scripted_action)
-    sim.reset(qpos, goal)
-    states = {name: [] for name in STATE_FIELDS} if record else None
-    out = [sim.obs()]
-    for t in range(env.episode_length):
-        sim.step(np.asarray(policy(jnp.asarray(out[-1]), t)), states)
-        out.append(sim.obs())
-    if record:
-        states = {name: np.stack(values) for name, values in states.items()}
-    return np.stack(out), states
+    policy = jit(scripted_action)
+
+    def act(obs, t):
+        return np.asarray(policy(jnp.asarray(obs), t))
+
+    fields = STATE_FIELDS if record else ()
+    obs, _, states = run_c_episode(SlideSim(env), qpos, goal, act, fields)
+    return obs, states if record else None
 
 
 def one_step_errors(env, states: dict) -> dict:
     """From each recorded state, one mj_step (C) and one mjx.step (in JAX's precision):
     the largest differences of the puck's position (m) and the arm's angles (rad)."""
-    m = env.mj_model
-    d = mujoco.MjData(m)
-    c_qpos = []
-    for i in range(len(states["qpos"])):
-        for name, values in states.items():
-            getattr(d, name)[:] = values[i]
-        mujoco.mj_step(m, d)
-        c_qpos.append(d.qpos.copy())
-    c_qpos = np.stack(c_qpos)
-    dtype = jnp.zeros(()).dtype
-
-    def mjx_step(*values):
-        data = mjx.make_data(env.model).replace(**dict(zip(STATE_FIELDS, values, strict=True)))
-        return mjx.step(env.model, data).qpos
-
-    inputs = (jnp.asarray(states[k], dtype) for k in STATE_FIELDS)
-    mjx_qpos = np.asarray(jit(jax.vmap(mjx_step))(*inputs))
-    error = np.abs(mjx_qpos - c_qpos)
+    error = one_step_qpos_errors(env, states, STATE_FIELDS)
     start = env._object_qpos
     return {"puck": error[:, start : start + 3].max(-1), "arm": error[:, :N_ARM].max(-1)}
 
@@ -241,7 +200,7 @@ def calibrate_strike(env, qpos, goal, strikes=STRIKE_S, settle=8):
     """The puck's speed and travel after one strike of each size (m), struck from where
     the scripted striker stands ready, `settle` steps after it first does, in the
     episode from `qpos` toward `goal` (the goal far enough that it waits there)."""
-    sim, policy = CSim(env), jit(scripted_action)
+    sim, policy = SlideSim(env), jit(scripted_action)
     sim.reset(qpos, goal)
     waited = 0
     for t in range(env.episode_length):

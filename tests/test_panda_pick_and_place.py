@@ -12,14 +12,9 @@ import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
-from panda_pick_and_place_reference import (
-    c_episode,
-    one_step_errors,
-    scripted_action,
-)
-from panda_push_reference import jit
+from object_tasks import assert_arm_is_reach_arm, scripted_rollout
+from panda_pick_and_place_reference import c_episode, one_step_errors, scripted_action
 
-from envs.panda import MODEL_PATH as REACH_MODEL_PATH
 from envs.panda import NEUTRAL
 from envs.panda_pick_and_place import N_ARM, PandaPickAndPlace
 
@@ -35,27 +30,15 @@ def env():
     return PandaPickAndPlace()
 
 
-def rollout(env, keys):
-    """The scripted picker over a batch of episodes: reset observations, the
-    observations after each step `[B, T, 22]`, the actions `[B, T, 4]`."""
-    state = jax.vmap(env.reset)(keys)
-
-    def body(state, _):
-        action = scripted_action(state.obs)
-        state = jax.vmap(env.step)(state, action)
-        return state, (state.obs, action)
-
-    _, (obs, actions) = jax.lax.scan(body, state, None, env.episode_length)
-    return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
-
-
 def episode_keys():
     return jax.random.split(jax.random.PRNGKey(0), EPISODES)
 
 
 @pytest.fixture(scope="module")
 def scripted(env):
-    return tuple(np.asarray(x) for x in jit(lambda k: rollout(env, k))(episode_keys()))
+    """The scripted picker's episodes: reset observations, the observations after each
+    step `[B, T, 22]`, the actions `[B, T, 4]`."""
+    return scripted_rollout(env, scripted_action, episode_keys())
 
 
 def start_qpos(obs0):
@@ -66,11 +49,9 @@ def start_qpos(obs0):
 def test_model_is_panda_push_arm_with_free_fingers(env):
     """The arm is panda.xml's; hand and fingers at width 0 are its welded hand (mass,
     centre of mass, inertia, at the neutral pose); fingers 0-0.04 m with 170 N motors."""
-    reach, ours = mujoco.MjModel.from_xml_path(str(REACH_MODEL_PATH)), env.mj_model
-    for name in ["link0", *(f"link{i}" for i in range(1, 8))]:
-        a, b = reach.body(name), ours.body(name)
-        for field in ("pos", "quat", "mass", "inertia", "ipos", "iquat"):
-            np.testing.assert_allclose(getattr(a, field), getattr(b, field), err_msg=name)
+    ours = env.mj_model
+    # the links, joints, motors, grasp site, timestep; the hand below, with the fingers
+    reach = assert_arm_is_reach_arm(ours, hand=False, armature=False)
     np.testing.assert_allclose(reach.body("hand").pos, ours.body("hand").pos)
     np.testing.assert_allclose(reach.body("hand").quat, ours.body("hand").quat)
     d_reach, d_ours = mujoco.MjData(reach), mujoco.MjData(ours)
@@ -97,13 +78,8 @@ def test_model_is_panda_push_arm_with_free_fingers(env):
     np.testing.assert_allclose(mass, expected[0], rtol=1e-12)
     np.testing.assert_allclose(com, expected[1], atol=1e-5)
     np.testing.assert_allclose(inertia, expected[2], rtol=1e-4, atol=1e-8)
-    np.testing.assert_allclose(reach.jnt_range, ours.jnt_range[:N_ARM])
     np.testing.assert_allclose(ours.jnt_range[N_ARM : N_ARM + 2], [[0.0, 0.04]] * 2)
-    for field in ("actuator_ctrlrange", "actuator_gainprm", "actuator_biasprm"):
-        np.testing.assert_allclose(getattr(reach, field), getattr(ours, field)[: reach.nu])
     np.testing.assert_allclose(ours.actuator_ctrlrange[N_ARM:], [[-170.0, 170.0]] * 2)
-    np.testing.assert_allclose(reach.site("grasp").pos, ours.site("grasp").pos)
-    assert ours.opt.timestep == reach.opt.timestep
     assert env.observation_size == 22 and env.action_size == 4
     assert PandaPickAndPlace(control="joints").action_size == 8
 

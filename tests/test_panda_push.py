@@ -9,21 +9,14 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
-from panda_push_reference import (
-    c_episode,
-    c_scripted_states,
-    jit,
-    one_step_errors,
-    scripted_action,
-)
+from object_tasks import assert_arm_is_reach_arm, jit, scripted_rollout
+from panda_push_reference import c_episode, c_scripted_states, one_step_errors, scripted_action
 
-from envs.panda import MODEL_PATH as REACH_MODEL_PATH
 from envs.panda import NEUTRAL
-from envs.panda_push import N_ARM, PandaPush, euler_from_quaternion
+from envs.panda_push import PandaPush, euler_from_quaternion
 
 REFERENCE = Path(__file__).parent / "reference"
 EPISODES = 64
@@ -37,24 +30,12 @@ def env():
     return PandaPush()
 
 
-def rollout(env, keys):
-    """The scripted pusher over a batch of episodes: reset observations, the
-    observations after each step `[B, T, 21]`, the actions `[B, T, 3]`."""
-    state = jax.vmap(env.reset)(keys)
-
-    def body(state, _):
-        action = scripted_action(state.obs)
-        state = jax.vmap(env.step)(state, action)
-        return state, (state.obs, action)
-
-    _, (obs, actions) = jax.lax.scan(body, state, None, env.episode_length)
-    return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
-
-
 @pytest.fixture(scope="module")
 def scripted(env):
+    """The scripted pusher's episodes: reset observations, the observations after each
+    step `[B, T, 21]`, the actions `[B, T, 3]`."""
     keys = jax.random.split(jax.random.PRNGKey(0), EPISODES)
-    return tuple(np.asarray(x) for x in jit(lambda k: rollout(env, k))(keys))
+    return scripted_rollout(env, scripted_action, keys)
 
 
 @pytest.fixture(scope="module")
@@ -65,17 +46,7 @@ def resets(env):
 
 def test_arm_is_panda_reach_arm(env):
     """panda_push.xml's arm is panda.xml's: same bodies, joints and motors."""
-    reach = mujoco.MjModel.from_xml_path(str(REACH_MODEL_PATH))
-    push = env.mj_model
-    for name in ["link0", *(f"link{i}" for i in range(1, 8)), "hand"]:
-        a, b = reach.body(name), push.body(name)
-        for field in ("pos", "quat", "mass", "inertia", "ipos", "iquat"):
-            np.testing.assert_allclose(getattr(a, field), getattr(b, field), err_msg=name)
-    np.testing.assert_allclose(reach.jnt_range, push.jnt_range[:N_ARM])
-    for field in ("actuator_ctrlrange", "actuator_gainprm", "actuator_biasprm", "dof_armature"):
-        np.testing.assert_allclose(getattr(reach, field), getattr(push, field)[: reach.nu])
-    np.testing.assert_allclose(reach.site("grasp").pos, push.site("grasp").pos)
-    assert push.opt.timestep == reach.opt.timestep
+    assert_arm_is_reach_arm(env.mj_model)
 
 
 def test_euler_is_pybullets():

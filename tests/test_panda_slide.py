@@ -11,10 +11,9 @@ import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
-from panda_push_reference import jit
-from panda_slide_reference import STATE_FIELDS, CSim, one_step_errors, scripted_action
+from object_tasks import assert_arm_is_reach_arm, run_c_episode, scripted_rollout
+from panda_slide_reference import STATE_FIELDS, SlideSim, one_step_errors, scripted_action
 
-from envs.panda import MODEL_PATH as REACH_MODEL_PATH
 from envs.panda import NEUTRAL
 from envs.panda_push import N_ARM
 from envs.panda_slide import PandaSlide
@@ -33,20 +32,6 @@ def env():
     return PandaSlide()
 
 
-def rollout(env, keys):
-    """The scripted striker over a batch of episodes: reset observations, the
-    observations after each step `[B, T, 21]`, the actions `[B, T, 3]`."""
-    state = jax.vmap(env.reset)(keys)
-
-    def body(state, t):
-        action = scripted_action(state.obs, t)
-        state = jax.vmap(env.step)(state, action)
-        return state, (state.obs, action)
-
-    _, (obs, actions) = jax.lax.scan(body, state, jnp.arange(env.episode_length))
-    return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
-
-
 @pytest.fixture(scope="module")
 def keys():
     return jax.random.split(jax.random.PRNGKey(0), EPISODES)
@@ -54,22 +39,14 @@ def keys():
 
 @pytest.fixture(scope="module")
 def scripted(env, keys):
-    return tuple(np.asarray(x) for x in jit(lambda k: rollout(env, k))(keys))
+    """The scripted striker's episodes: reset observations, the observations after each
+    step `[B, T, 21]`, the actions `[B, T, 3]`."""
+    return scripted_rollout(env, scripted_action, keys, timed=True)
 
 
 def test_arm_is_panda_reach_arm(env):
     """panda_slide.xml's arm is panda.xml's: same bodies, joints and motors."""
-    reach = mujoco.MjModel.from_xml_path(str(REACH_MODEL_PATH))
-    slide = env.mj_model
-    for name in ["link0", *(f"link{i}" for i in range(1, 8)), "hand"]:
-        a, b = reach.body(name), slide.body(name)
-        for field in ("pos", "quat", "mass", "inertia", "ipos", "iquat"):
-            np.testing.assert_allclose(getattr(a, field), getattr(b, field), err_msg=name)
-    np.testing.assert_allclose(reach.jnt_range, slide.jnt_range[:N_ARM])
-    for field in ("actuator_ctrlrange", "actuator_gainprm", "actuator_biasprm", "dof_armature"):
-        np.testing.assert_allclose(getattr(reach, field), getattr(slide, field)[: reach.nu])
-    np.testing.assert_allclose(reach.site("grasp").pos, slide.site("grasp").pos)
-    assert slide.opt.timestep == reach.opt.timestep
+    assert_arm_is_reach_arm(env.mj_model)
 
 
 def test_scene_is_panda_gyms(env):
@@ -158,7 +135,7 @@ def test_scripted_striker_solves_the_task(scripted):
 def test_puck_falls_off_the_table_end(env):
     """Sent past x = 0.6, the puck leaves the table and lands on the floor (z = -0.4);
     sent at 0.3 m/s it stops on the table. C MuJoCo stepping the env's table plane."""
-    sim = CSim(env)
+    sim = SlideSim(env)
     for speed, lands in ((1.5, -0.4 + REST_Z), (0.3, REST_Z)):
         sim.reset(np.concatenate([NEUTRAL, [0.3, 0.1, REST_Z, 1, 0, 0, 0]]), np.zeros(3))
         sim.d.qvel[N_ARM] = speed
@@ -175,14 +152,10 @@ def c_states(env, scripted):
     and that replay's observations."""
     obs0, _, actions = scripted
     qpos = np.concatenate([NEUTRAL, obs0[0, PUCK], [1.0, 0, 0, 0]])
-    states = {name: [] for name in STATE_FIELDS}
-    sim = CSim(env)
-    sim.reset(qpos, obs0[0, GOAL])
-    observed = [sim.obs()]
-    for action in actions[0]:
-        sim.step(action, states)
-        observed.append(sim.obs())
-    return {name: np.stack(v) for name, v in states.items()}, np.stack(observed)
+    observed, _, states = run_c_episode(
+        SlideSim(env), qpos, obs0[0, GOAL], lambda _, t: actions[0, t], STATE_FIELDS
+    )
+    return states, observed
 
 
 def test_c_mujoco_replays_mjx_episode(scripted, c_states):
