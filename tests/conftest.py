@@ -38,7 +38,6 @@ def compilation_cache(tmp_path_factory):
 SLOWEST_FIRST = (
     "test_panda_env.py",
     "test_sweep.py",
-    "test_panda_learning.py",
     "test_training.py",
     "test_panda_push.py",
     "test_panda_pick_and_place.py",

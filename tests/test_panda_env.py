@@ -63,13 +63,17 @@ def reset(env):
 
 
 @pytest.fixture(scope="module")
-def step(env):
-    return jit(env.step)
+def start(reset):
+    return reset(jax.random.PRNGKey(0))
 
 
 @pytest.fixture(scope="module")
-def start(reset):
-    return reset(jax.random.PRNGKey(0))
+def stepping():
+    """For the stepping tests: the closed form, its reset and its compiled step. It is
+    the MJX env's control code on the same model's equations, and test_panda_analytic
+    pins its steps to MJX's (an MJX step compiled for over a minute on CI's two cores)."""
+    env = PandaReachAnalytic()
+    return env, jit(env.reset)(jax.random.PRNGKey(0)), jit(env.step)
 
 
 def test_forward_kinematics_matches_panda_gym(mjx_env, reference):
@@ -139,7 +143,8 @@ def test_goal_distribution(env):
     np.testing.assert_allclose(goals.mean(0), (low + high) / 2, atol=0.01)
 
 
-def test_zero_action_holds_the_pose(env, start, step):
+def test_zero_action_holds_the_pose(stepping):
+    env, start, step = stepping
     state = start
     for _ in range(env.episode_length):
         state = step(state, jnp.zeros(3))
@@ -153,9 +158,10 @@ def test_zero_action_holds_the_pose(env, start, step):
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_one_step_moves_the_ee_as_panda_gym(env, start, step, axis, sign):
+def test_one_step_moves_the_ee_as_panda_gym(stepping, axis, sign):
     """A saturated action from the neutral pose moves the ee as far as panda-gym's first
     step (0.013-0.034 m: its motors close about 60% of the 0.05 m target in 0.04 s)."""
+    env, start, step = stepping
     action = jnp.zeros(3).at[axis].set(sign)
     moved = np.asarray(env.ee_position(step(start, action)) - env.ee_position(start))
     theirs = panda_gym_motion()["saturated"]
@@ -166,7 +172,8 @@ def test_one_step_moves_the_ee_as_panda_gym(env, start, step, axis, sign):
     assert moved[axis] * sign > 0.6 * np.linalg.norm(moved)  # mostly along the action
 
 
-def test_target_height_is_clipped_at_the_table(env, start, step):
+def test_target_height_is_clipped_at_the_table(stepping):
+    env, start, step = stepping
     state = start
     for _ in range(10):  # 0.5 m of downward commands from z = 0.197
         state = step(state, jnp.array([0.0, 0.0, -1.0]))

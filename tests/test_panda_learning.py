@@ -1,13 +1,22 @@
-"""SAC+HER on the sparse Panda reach: one epoch of the report's protocol on the CPU.
+"""SAC+HER on the sparse Panda reach: one epoch of the report's protocol on the CPU, and
+the trainer end to end on the Panda in CI.
 
-It trains on the closed-form Panda, which steps the MJX Panda's model to 3e-7 m over
+They train on the closed-form Panda, which steps the MJX Panda's model to 3e-7 m over
 scripted episodes (test_panda_analytic.py) and compiles and runs in under half the MJX
-env's time here (190 s against 452 s on 2 cores)."""
+env's time here."""
+
+import dataclasses
+import json
+import math
+
+import pytest
+from protocols import TINY
 
 from mjxher import TrainConfig
 from mjxher.run import train
 
 
+@pytest.mark.slow  # about 6 minutes on 2 busy cores; test_training learns the Reacher in CI
 def test_her_reaches_90_percent_after_one_report_epoch(tmp_path):
     # The report's protocol and settings (future, k = 4), one epoch, 200 evaluation
     # episodes instead of 500 to keep the CPU time down. The report: 100% from epoch 1;
@@ -20,3 +29,16 @@ def test_her_reaches_90_percent_after_one_report_epoch(tmp_path):
     summary = train(config, print_fn=lines.append, tensorboard=False)
     print("\n".join(lines))
     assert summary["final_success_rate"] >= 0.9
+
+
+def test_the_trainer_runs_the_panda_end_to_end(tmp_path):
+    """The tiny protocol on the Panda: an epoch's rollouts, relabelling, updates and
+    evaluation with its 9-entry observations, 3-D goals and 3-D actions."""
+    config = dataclasses.replace(TINY, env="panda-reach-analytic", out_dir=tmp_path,
+                                 run_name="tiny-panda")  # fmt: skip
+    summary = train(config, print_fn=lambda *_: None, tensorboard=False)
+    assert summary["status"] == "finished" and summary["epochs_done"] == 1
+    (row,) = [json.loads(line) for line in (tmp_path / "tiny-panda" / "metrics.jsonl").open()]
+    for name in ("critic_loss", "actor_loss", "q_mean", "entropy", "eval_final_distance"):
+        assert math.isfinite(row[name]), name
+    assert 0.0 <= row["eval_success_rate"] <= 1.0

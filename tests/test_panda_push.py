@@ -146,6 +146,7 @@ def quantiles(errors):
     return np.quantile(errors, [0.5, 0.99, 1.0])
 
 
+@pytest.mark.slow  # as slide's and pick-and-place's: the episode replay in C above stays in
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
     """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
 
@@ -172,7 +173,7 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-@pytest.mark.slow  # a fresh x64 process; the float32 check above runs in the suite
+@pytest.mark.slow  # a fresh x64 process
 def test_one_mjx_step_is_c_mujocos_float64(scripted):
     """The same with x64 on. Measured: the median 0 (cube and arm); 99th percentile
     4.6e-7 m, 1.7e-6 rad; max 3.5e-6 m, 1.2e-5 rad."""

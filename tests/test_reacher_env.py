@@ -43,7 +43,11 @@ def parity_errors(env_name: str, x64: bool) -> dict:
     return errors
 
 
-@pytest.mark.parametrize("env_name", ["reacher", "reacher-analytic"])
+# MJX's float64 run is slow: its float32 twin below (what training runs) and the closed
+# form's float64 run here stay in
+@pytest.mark.parametrize(
+    "env_name", [pytest.param("reacher", marks=pytest.mark.slow), "reacher-analytic"]
+)
 def test_observations_match_gymnasium_reacher_v5(env_name):
     """Every step of the 576 reference episodes in float64 (the model's own precision):
     within the reference's own solver tolerance (its warm-started solver stops up to
