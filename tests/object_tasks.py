@@ -139,14 +139,13 @@ def one_step_qpos_errors(env, states: dict, fields, goal=None) -> np.ndarray:
             d.mocap_pos[0] = goal
         mujoco.mj_step(m, d)
         c_qpos.append(d.qpos.copy())
-    dtype = jnp.zeros(()).dtype  # float64 with x64 on
 
     def mjx_step(*values):
-        goal_mocap = {} if goal is None else {"mocap_pos": jnp.asarray(goal, dtype)[None]}
+        goal_mocap = {} if goal is None else {"mocap_pos": jax_float(goal)[None]}
         data = mjx.make_data(env.model).replace(
             **dict(zip(fields, values, strict=True)), **goal_mocap
         )
         return mjx.step(env.model, data).qpos
 
-    batch = (jnp.asarray(np.stack(states[k]), dtype) for k in fields)
+    batch = (jax_float(np.stack(states[k])) for k in fields)
     return np.abs(np.asarray(jit(jax.vmap(mjx_step))(*batch)) - np.stack(c_qpos))

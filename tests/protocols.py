@@ -19,6 +19,10 @@ TINY = TrainConfig(
     checkpoint=False,
 )  # fmt: skip
 
+# Three runs of TINY's program, one per strategy: the sharded and one-process sweeps of
+# test_distributed and test_sweep (one program, so the shared compile cache holds it).
+THREE_STRATEGIES = ("strategy=future,final,kfinal",)
+
 # `train.py quick` (or `sweep`) with these flags trains TINY's program (epochs and
 # checkpoints apart).
 TINY_FLAGS = [

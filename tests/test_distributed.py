@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 from fresh_process import ROOT
-from protocols import TINY, TINY_FLAGS
+from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS
 
 from mjxher.grid import SweepConfig
 from mjxher.sweep import run_sweep
@@ -18,9 +18,8 @@ from mjxher.sweep_tables import read_rows
 
 # The suite's tiny closed-form protocol; three runs over two processes of one CPU device
 # each: one padding run, so that each process holds two runs. In one process this is
-# test_sweep's one-device sweep (the persistent compile cache may hold it).
-GRID = ("strategy=future,final,kfinal",)
-SWEEP = ["sweep", *TINY_FLAGS, "--epochs", "1", "--no-checkpoint", "--grid", *GRID]
+# test_sweep's one-device sweep.
+SWEEP = ["sweep", *TINY_FLAGS, "--epochs", "1", "--no-checkpoint", "--grid", *THREE_STRATEGIES]
 COMPARED = ["eval_success_rate", "eval_return", "eval_final_distance", "critic_loss",
             "actor_loss", "q_mean", "entropy", "train_success_rate"]  # fmt: skip
 TIMEOUT_S = 900  # a loaded 2-core machine; a healthy run takes about a minute
@@ -71,7 +70,9 @@ def test_a_sweep_over_two_processes_equals_the_same_sweep_in_one(tmp_path):
     ]  # fmt: skip
     try:  # the one-process sweep trains here meanwhile
         base = dataclasses.replace(TINY, epochs=1, out_dir=tmp_path)
-        single = run_sweep(SweepConfig(base=base, grid=GRID, name="one"), lambda *_: None)
+        single = run_sweep(
+            SweepConfig(base=base, grid=THREE_STRATEGIES, name="one"), lambda *_: None
+        )
     except BaseException:
         for process in processes:
             process.kill()

@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from fresh_process import run_script
-from protocols import TINY, TINY_FLAGS, cli
+from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS, cli
 
 from mjxher import ConfigError
 from mjxher.grid import SweepConfig, expand, group_runs
@@ -216,7 +216,6 @@ def test_a_diverging_run_is_marked_and_the_others_are_unharmed(tmp_path):
     ]
 
 
-SHARDED_GRID = ("strategy=future,final,kfinal",)
 SHARDED_SCRIPT = """
 import json, sys
 from mjxher import TrainConfig
@@ -234,12 +233,12 @@ def test_sharded_sweep_equals_unsharded(tmp_path):
     process, against one device here (test_distributed's one-process sweep)."""
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     settings = {k: v for k, v in dataclasses.asdict(TINY).items() if k != "out_dir"}
-    grid = json.dumps(SHARDED_GRID)
+    grid = json.dumps(THREE_STRATEGIES)
     sharded = run_script(
         SHARDED_SCRIPT, json.dumps(settings), tmp_path, grid, XLA_FLAGS=flags, JAX_PLATFORMS="cpu"
     )
     base = dataclasses.replace(TINY, out_dir=tmp_path)
-    single = run_sweep(SweepConfig(base=base, grid=SHARDED_GRID, name="d1"), lambda *_: None)
+    single = run_sweep(SweepConfig(base=base, grid=THREE_STRATEGIES, name="d1"), lambda *_: None)
     assert len(sharded) == len(single["rows"]) == 3
     for a, b in zip(sharded, single["rows"], strict=True):
         for name in COMPARED:
