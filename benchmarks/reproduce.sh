@@ -69,9 +69,10 @@ EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid s
 
 case $step in
   object-train)  # SAC+HER on the three object tasks, all at once (one process each): the k
-    # study on push (final, k final, future, episode x k 1..16 x 5 seeds, one program), and
-    # future k=4 x 5 seeds on slide and on pick-and-place (their env step: object-envstep).
-    # No checkpoints: the k study's 100 buffers are ~11 GB, too slow to save each epoch.
+    # study on push (k final, future, episode x k 1..16, and final, which has no k; 5 seeds:
+    # 80 runs in one program), and future k=4 x 5 seeds on slide and on pick-and-place
+    # (their env step: object-envstep).
+    # No checkpoints: the k study's 80 buffers are ~9 GB, too slow to save each epoch.
     OBJECT="--epochs 40 --eval-episodes 200 --no-checkpoint"
     # shellcheck disable=SC2086
     experiments "kstudy-push --env panda-push --grid strategy=final,kfinal,future,episode k=1,2,4,8,16 --seeds 5 $OBJECT" \

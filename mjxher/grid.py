@@ -16,6 +16,7 @@ from typing import Annotated, Literal
 
 import tyro
 
+from mjxher import her
 from mjxher._cpu_flags import cuda_plugin_installed
 from mjxher.config import (
     PROGRAM,
@@ -62,7 +63,7 @@ class SweepConfig:
     """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, reward
     (traced: one program), env, control, relabel, hidden_dtype, normalize_observations
     (true/false; one program per value). Their cartesian product, times the seeds, is the set
-    of runs."""
+    of runs; strategies none and final have no k and run once, at k 0 and 1."""
     seeds: int = 1
     """Seeds per setting: base seed, base seed + 1, ..."""
     devices: int | None = None
@@ -146,15 +147,25 @@ def base_buffer_bytes(base: TrainConfig) -> int:
 
 
 def expand(sweep: SweepConfig) -> list[TrainConfig]:
-    """Every run of the sweep: the grid's cartesian product, then the seeds; all validated."""
+    """Every run of the sweep: the grid's cartesian product, then the seeds; all validated.
+    Where the grid sweeps k, the strategies without one (none, final) run once per setting."""
     if sweep.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
     axes = parse_grid(sweep.grid)
     check_size(sweep, axes)
-    runs = []
+    runs, kless = [], set()
     for values in itertools.product(*axes.values()):
+        setting = dict(zip(axes, values, strict=True))
+        strategy = setting.get("strategy", sweep.base.strategy)
+        if "k" in axes and strategy not in her.STRATEGIES_WITH_K:
+            # none and final have no k (final relabels as kfinal with k = 1): each runs
+            # once, at the k that describes it, not once per k with the same result.
+            setting["k"] = her.insert_copies(strategy, setting["k"])
+            if tuple(setting.items()) in kless:
+                continue
+            kless.add(tuple(setting.items()))
         for offset in range(sweep.seeds):
-            settings = dict(zip(axes, values, strict=True), seed=sweep.base.seed + offset)
+            settings = dict(setting, seed=sweep.base.seed + offset)
             run = dataclasses.replace(sweep.base, **settings)
             try:
                 run.validate()

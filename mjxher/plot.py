@@ -1,5 +1,6 @@
 """Figures like the report's (figures 3-5): success rate and return per epoch, one line per
-setup, the mean over seeds with a min-max band."""
+setup, the mean over seeds with a min-max band; or, for an ablation, the success rate at
+one epoch against one setting (`--versus k`)."""
 
 from __future__ import annotations
 
@@ -31,6 +32,12 @@ class PlotConfig:
     """Settings that name a setup in the legend (default: those that differ between setups)."""
     select: tuple[str, ...] = ()
     """Only the runs with these settings, as name=v1,v2,... (a sweep grid's syntax)."""
+    versus: str | None = None
+    """Draw an ablation instead of curves: against this setting (e.g. k), the success rate
+    at `--epoch` (left) and its mean over epochs 1 to `--epoch` (right: how soon it was
+    learned); one line per other setup, the mean over seeds with its min-max band."""
+    epoch: int | None = None
+    """The epoch a `--versus` figure reads (default: the last one every run has)."""
 
 
 def read_epochs(folder: Path) -> list[dict]:
@@ -71,6 +78,74 @@ def band(runs: dict[str, list[dict]], column: str):
     return np.array(epochs), values.mean(0), values.min(0), values.max(0)
 
 
+def ablation(rows: list[dict], versus: str, label_by: tuple[str, ...], epoch: int | None):
+    """`{label: {value of versus: [(success at epoch, mean success over epochs 1..epoch)
+    per run]}}` and the epoch read (default: the last one every run has)."""
+    if versus not in SETTINGS:
+        raise ConfigError(f"--versus {versus}: not a setting; choose from {', '.join(SETTINGS)}")
+    others = label_by or tuple(
+        name for name in SETTINGS if name != versus and len({str(r.get(name)) for r in rows}) > 1
+    )
+    histories: dict[str, list[dict]] = {}
+    for row in rows:
+        histories.setdefault(row["run"], []).append(row)
+    common = min(len(history) for history in histories.values())
+    epoch = common if epoch is None else epoch
+    if not 1 <= epoch <= common:
+        raise ConfigError(f"--epoch {epoch}: every run has epochs 1 to {common}")
+    points: dict[str, dict] = {}
+    for history in histories.values():
+        success = [row["eval_success_rate"] for row in sorted(history, key=lambda r: r["epoch"])]
+        first = history[0]
+        label = ", ".join(f"{name}={first.get(name)}" for name in others) or "all runs"
+        point = (success[epoch - 1], float(np.mean(success[:epoch])))
+        points.setdefault(label, {}).setdefault(first.get(versus), []).append(point)
+    return points, epoch
+
+
+def draw_curves(axes, grouped: dict[str, dict[str, list[dict]]]) -> None:
+    """Success rate and return per epoch, one line and band per setup."""
+    panels = (("eval_success_rate", "success rate", 100.0), ("eval_return", "average return", 1))
+    for label, runs in grouped.items():
+        for axis, (column, _, scale) in zip(axes, panels, strict=True):
+            epochs, mean, low, high = band(runs, column)
+            (line,) = axis.plot(epochs, mean * scale, label=f"{label} ({len(runs)} seeds)")
+            axis.fill_between(epochs, low * scale, high * scale, alpha=0.2, color=line.get_color())
+    for axis, (_, name, scale) in zip(axes, panels, strict=True):
+        axis.set_xlabel("epoch")
+        axis.set_ylabel(name + (" (%)" if scale == 100.0 else ""))
+        axis.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+
+
+def draw_ablation(axes, points: dict[str, dict], epoch: int, versus: str) -> None:
+    """The success rate at `epoch` and its mean over epochs 1..epoch against `versus`, one
+    line and band per label; the values evenly spaced (k = 1, 2, 4, 8 or strategies)."""
+    values = sorted({value for by_value in points.values() for value in by_value}, key=str)
+    if all(isinstance(value, int | float) for value in values):
+        values.sort()
+    panels = (f"success rate at epoch {epoch} (%)", f"mean success rate, epochs 1-{epoch} (%)")
+    for label, by_value in points.items():
+        mine = [value for value in values if value in by_value]
+        x = [values.index(value) for value in mine]
+        per_value = [100 * np.array(by_value[value]) for value in mine]  # (seeds, 2) each
+        seeds = "/".join(str(n) for n in sorted({len(runs) for runs in per_value}))
+        style = {"marker": "o"}
+        if len(mine) == 1 < len(values):  # a setup without this setting (final's k): a level
+            x, per_value, style = [0, len(values) - 1], per_value * 2, {"linestyle": "--"}
+        for panel, axis in enumerate(axes):
+            mean = [runs[:, panel].mean() for runs in per_value]
+            (line,) = axis.plot(x, mean, **style, label=f"{label} ({seeds} seeds)")
+            low, high = ([f(runs[:, panel]) for runs in per_value] for f in (np.min, np.max))
+            axis.fill_between(x, low, high, alpha=0.2, color=line.get_color())
+    for axis, name in zip(axes, panels, strict=True):
+        axis.set_xticks(range(len(values)), [str(value) for value in values])
+        axis.set_xlabel(versus)
+        axis.set_ylabel(name)
+        axis.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+
+
 def plot(config: PlotConfig) -> Path:
     """Write the figure; returns its path."""
     import matplotlib
@@ -85,22 +160,21 @@ def plot(config: PlotConfig) -> Path:
         rows = [row for row in rows if row.get(name) in values]
     if not rows:
         raise ConfigError(f"{', '.join(map(str, config.dirs))}: no finished epochs to plot")
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    panels = (("eval_success_rate", "success rate", 100.0), ("eval_return", "average return", 1))
-    for label, runs in setups(rows, config.label_by).items():
-        for axis, (column, _, scale) in zip(axes, panels, strict=True):
-            epochs, mean, low, high = band(runs, column)
-            (line,) = axis.plot(epochs, mean * scale, label=f"{label} ({len(runs)} seeds)")
-            axis.fill_between(epochs, low * scale, high * scale, alpha=0.2, color=line.get_color())
-    for axis, (_, name, scale) in zip(axes, panels, strict=True):
-        axis.set_xlabel("epoch")
-        axis.set_ylabel(name + (" (%)" if scale == 100.0 else ""))
-        axis.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    figure.suptitle(config.title or ", ".join(Path(d).name for d in config.dirs), fontsize=10)
     out = Path(config.out)
     if out.parent and not out.parent.exists():
         raise ConfigError(f"--out {out}: folder {out.parent} does not exist")
+    if config.epoch is not None and not config.versus:
+        raise ConfigError("--epoch picks the epoch of a --versus figure; give --versus too")
+    if config.versus:  # checked before a figure is opened
+        points = ablation(rows, config.versus, config.label_by, config.epoch)
+    else:
+        grouped = setups(rows, config.label_by)
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    if config.versus:
+        draw_ablation(axes, *points, config.versus)
+    else:
+        draw_curves(axes, grouped)
+    figure.suptitle(config.title or ", ".join(Path(d).name for d in config.dirs), fontsize=10)
     figure.savefig(out, dpi=110)
     plt.close(figure)
     return out

@@ -1,15 +1,17 @@
 """train.py plot: a figure from real sweep and run files, and a clear error without them."""
 
+import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mjxher.config import ConfigError
 from mjxher.logger import MetricsWriter
-from mjxher.plot import PlotConfig, plot, read_epochs, setups
+from mjxher.plot import PlotConfig, ablation, plot, read_epochs, setups
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "docs" / "results" / "h100-b61277a" / "panda-analytic"  # a real 40-epoch sweep
@@ -64,3 +66,40 @@ def test_select_keeps_only_the_named_setups(tmp_path):
 def test_an_unknown_legend_setting_is_refused():
     with pytest.raises(ConfigError, match="--label-by colour"):
         setups(read_epochs(SWEEP), ("colour",))
+
+
+KABLATION = ROOT / "docs" / "results" / "h100-60b8158" / "kablation"  # 5 strategies x k 1-8
+
+
+def test_versus_k_reads_each_runs_success_at_the_epoch():
+    points, epoch = ablation(read_epochs(KABLATION), "k", (), 5)
+    assert epoch == 5 and set(points) == {
+        f"strategy={s}" for s in ("final", "kfinal", "future", "episode", "random")
+    }
+    with open(KABLATION / "results.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["strategy"] == "kfinal" and r["k"] == "4"]
+    at_5 = sorted(float(r["eval_success_rate"]) for r in rows if r["epoch"] == "5")
+    first_5 = [float(r["eval_success_rate"]) for r in rows if int(r["epoch"]) <= 5]
+    kfinal_4 = points["strategy=kfinal"][4]
+    assert len(kfinal_4) == 5  # seeds
+    assert sorted(at for at, _ in kfinal_4) == at_5
+    assert np.mean([early for _, early in kfinal_4]) == pytest.approx(np.mean(first_5))
+
+
+def test_versus_plot_draws_a_setup_without_the_setting_as_a_level(tmp_path):
+    final = _run_folder(tmp_path / "final", "final", [0.3, 0.5, 0.7, 0.8, 0.9])
+    out = plot(PlotConfig(dirs=(KABLATION, final), out=tmp_path / "k.png", versus="k",
+                          select=("strategy=kfinal,final",), label_by=("strategy",)))  # fmt: skip
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [({"versus": "colour"}, "--versus colour: not a setting"),
+     ({"versus": "k", "epoch": 41}, "--epoch 41: every run has epochs 1 to 40"),
+     ({"epoch": 3}, "give --versus too")],
+)  # fmt: skip
+def test_bad_versus_options_get_one_clear_error(tmp_path, options, message):
+    with pytest.raises(ConfigError, match=message):
+        plot(PlotConfig(dirs=(KABLATION,), out=tmp_path / "f.png", **options))
+    assert not (tmp_path / "f.png").exists()

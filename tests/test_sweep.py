@@ -30,16 +30,29 @@ COMPARED = ["eval_success_rate", "eval_return", "eval_final_distance", "critic_l
 
 
 def test_grid_is_the_cartesian_product_times_seeds():
-    sweep = SweepConfig(base=TINY, grid=("strategy=final,future", "k=1,2,4", "alpha=0.05,0.1"),
+    sweep = SweepConfig(base=TINY, grid=("strategy=kfinal,future", "k=1,2,4", "alpha=0.05,0.1"),
                         seeds=3)  # fmt: skip
     runs = expand(sweep)
     assert len(runs) == 2 * 3 * 2 * 3
     assert {(r.strategy, r.k, r.alpha, r.seed) for r in runs} == {
-        (s, k, a, seed) for s in ("final", "future") for k in (1, 2, 4) for a in (0.05, 0.1)
+        (s, k, a, seed) for s in ("kfinal", "future") for k in (1, 2, 4) for a in (0.05, 0.1)
         for seed in (0, 1, 2)
     }  # fmt: skip
     assert len(group_runs(runs)) == 1  # all traced: one program
     assert len(group_runs(expand(SweepConfig(base=TINY, grid=("reward=sparse,dense",))))) == 1
+
+
+def test_strategies_without_k_run_once_in_a_k_grid():
+    runs = expand(SweepConfig(base=TINY, grid=("strategy=none,final,future", "k=2,4,8"), seeds=2))
+    # final relabels as kfinal with k = 1 and none not at all, whatever k says: one setting
+    # each, at the k that describes it, beside future's three
+    assert sorted({(r.strategy, r.k) for r in runs}) == [
+        ("final", 1), ("future", 2), ("future", 4), ("future", 8), ("none", 0)
+    ]  # fmt: skip
+    assert len(runs) == 5 * 2
+    assert {r.k for r in expand(SweepConfig(base=TINY, grid=("strategy=final,future",)))} == {
+        TINY.k
+    }  # without a k axis every run keeps the base k
 
 
 def test_static_settings_split_programs():
