@@ -1,0 +1,67 @@
+"""The scripted striker of tests/panda_slide_reference.py in C MuJoCo (our MJCF, float64)
+on the tasks of tests/test_panda_slide.py's MJX rollout (the same keys through
+`sample_goal_and_object`): is the task solvable outside MJX too?
+
+    python benchmarks/slide_scripted.py --episodes 16 [--seed 1]
+
+About 30 s an episode on a CPU core: each 2 ms step calls the env's JAX control once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from envs.panda import NEUTRAL
+from envs.panda_slide import PandaSlide
+
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+PUCK, GOAL = slice(6, 9), slice(18, 21)
+
+
+def _reference():
+    """tests/panda_slide_reference.py: the scripted striker, C episodes."""
+    if str(TESTS) not in sys.path:
+        sys.path.insert(0, str(TESTS))
+    import panda_slide_reference
+
+    return panda_slide_reference
+
+
+def tasks(env: PandaSlide, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Goals and puck starts `[episodes, 3]` of the test's 64 rollout keys (PRNGKey(seed))."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), 64)[:episodes]
+    goal, puck = jax.jit(jax.vmap(env.sample_goal_and_object))(keys)
+    return np.asarray(goal, np.float64), np.asarray(puck, np.float64)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=16, help="at most 64")
+    parser.add_argument("--seed", type=int, default=0, help="the tasks' PRNGKey (the test's: 0)")
+    args = parser.parse_args()
+    if not 1 <= args.episodes <= 64:
+        parser.error(f"--episodes must be in 1..64, got {args.episodes}")
+    env = PandaSlide()
+    goals, pucks = tasks(env, args.episodes, args.seed)
+    episode, distances = _reference().c_scripted_episode, []
+    for number, (goal, puck) in enumerate(zip(goals, pucks, strict=True)):
+        qpos = np.concatenate([NEUTRAL, puck, [1.0, 0.0, 0.0, 0.0]])  # arm, free puck
+        obs, _ = episode(env, qpos, goal)
+        distances.append(float(np.linalg.norm(obs[-1, PUCK] - obs[-1, GOAL])))
+        print(f"episode {number + 1}/{args.episodes}: final distance {distances[-1]:.4f} m",
+              flush=True)  # fmt: skip
+    success = np.asarray(distances) < env.threshold
+    print(f"C MuJoCo: {success.sum()} of {len(success)} ({success.mean():.1%}); final distance "
+          f"median {np.median(distances):.4f} m, 90th percentile "
+          f"{np.quantile(distances, 0.9):.4f} m")  # fmt: skip
+    print(json.dumps({"seed": args.seed, "c_mujoco": [round(d, 4) for d in distances]}))
+
+
+if __name__ == "__main__":
+    main()
