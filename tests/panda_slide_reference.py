@@ -177,7 +177,7 @@ STATE_FIELDS = ("qpos", "qvel", "ctrl", "xfrc_applied", "mocap_pos", "qacc_warms
 def c_scripted_episode(env, qpos: np.ndarray, goal: np.ndarray, record=False):
     """The scripted striker's episode from rest at `qpos` (14) in C MuJoCo: observations
     `[T + 1, 21]`, and with `record` every 2 ms step's state `[T x 20, ...]` (for the
-    striker's success in C, measured outside the tests: 30 s an episode)."""
+    striker's success in C: benchmarks/slide_scripted.py, about 30 s an episode)."""
     policy = jit(scripted_action)
 
     def act(obs, t):
