@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: object-train, object-envstep, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
-# scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
+# Steps: object-envstep, object-push, object-pick-and-place, object-slide, kstudy-push,
+# experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic, scaling,
+# analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
@@ -67,23 +68,37 @@ EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid s
   "exp1_panda_report-none experiments/exp1_panda_report.toml --grid strategy=none reward=sparse,dense"
   "exp1_panda_mjxher experiments/exp1_panda_mjxher.toml")
 
+# SAC+HER on panda-TASK for one call: future k=4, 2 seeds, wide batches (an epoch is 5
+# cycles of 256 episodes, 200 updates of 1,024 per cycle, 100 evaluation episodes), as many
+# epochs as fit. The object tasks' env step takes 30-36 ms at 16 envs on an H100
+# (object-envstep), so quick's 2,500 sequential steps an epoch would leave about 6 epochs
+# in a call; these take about 20 s each. No checkpoints: each call gets a bare machine.
+object_task() {  # object_task TASK
+  experiments "train-$1 --env panda-$1 --grid strategy=future --seeds 2 --epochs 100 \
+    --episodes 256 --cycles 5 --updates 200 --batch-size 1024 --eval-episodes 100 \
+    --no-checkpoint"
+}
+
 case $step in
-  object-train)  # SAC+HER on the three object tasks, all at once (one process each): the k
-    # study on push (k final, future, episode x k 1..16, and final, which has no k; 5 seeds:
-    # 80 runs in one program), and future k=4 x 5 seeds on slide and on pick-and-place
-    # (their env step: object-envstep).
-    # No checkpoints: the k study's 80 buffers are ~9 GB, too slow to save each epoch.
-    OBJECT="--epochs 40 --eval-episodes 200 --no-checkpoint"
-    # shellcheck disable=SC2086
-    experiments "kstudy-push --env panda-push --grid strategy=final,kfinal,future,episode k=1,2,4,8,16 --seeds 5 $OBJECT" \
-      "train-slide --env panda-slide --grid strategy=future --seeds 5 $OBJECT" \
-      "train-pick-and-place --env panda-pick-and-place --grid strategy=future --seeds 5 $OBJECT" ;;
-  object-envstep)  # the object tasks' env step beside brax's MJX ant (contacts), and the reach
-    # tasks' with the PyBullet-like motors; about 20 s of compile per size on an H100
-    run envstep-push 150 python benchmarks/env_step.py --env panda-push --brax-peer ant \
-      --batch-sizes 16 1024 8192 --out "$out/envstep-push"
-    run envstep-panda 80 python benchmarks/env_step.py --env panda-reach \
-      --batch-sizes 16 1024 8192 --out "$out/envstep-panda" ;;
+  object-envstep)  # the object tasks' env step at 16 and 1,024 envs, push's beside brax's
+    # MJX ant (contacts); 45-55 s of compile per size on an H100 (790ac69)
+    run envstep-push 170 python benchmarks/env_step.py --env panda-push --brax-peer ant \
+      --batch-sizes 16 1024 --out "$out/envstep-push"
+    for task in slide pick-and-place; do
+      run "envstep-$task" 140 python benchmarks/env_step.py --env "panda-$task" \
+        --batch-sizes 16 1024 --out "$out/envstep-$task"
+    done ;;
+  object-push)  # SAC+HER on one object task per call (object_task above)
+    object_task push ;;
+  object-pick-and-place)
+    object_task pick-and-place ;;
+  object-slide)
+    object_task slide ;;
+  kstudy-push)  # the k study on push: k final, future, episode x k 1..16, and final (no k),
+    # 5 seeds, quick's protocol: 80 runs in one program. On an H100 (790ac69) no epoch
+    # finished within 300 s, beside two other sweeps: 40 epochs do not fit one call.
+    experiments "kstudy-push --env panda-push --grid strategy=final,kfinal,future,episode \
+      k=1,2,4,8,16 --seeds 5 --epochs 40 --eval-episodes 200 --no-checkpoint" ;;
   experiments)  # experiments 1 and 2, all seven programs at once
     experiments "${EXP_REACHER[@]}" "${EXP_PANDA[@]}" ;;
   exp-reacher)  # experiment 2: sparse MJX Reacher, final / k final / future, both variants
@@ -189,9 +204,10 @@ case $step in
       --out "$out/target-512-bfloat16"
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
-    for each in object-train object-envstep experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
-      scaling analytic envstep flags train-flags precision mjx-epoch kernels brax-sac \
-      brax-sac-1024 breakdown targets; do
+    for each in object-envstep object-push object-pick-and-place object-slide kstudy-push \
+      experiments exp-reacher exp-panda exp-k kablation panda panda-analytic scaling analytic \
+      envstep flags train-flags precision mjx-epoch kernels brax-sac brax-sac-1024 breakdown \
+      targets; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;
