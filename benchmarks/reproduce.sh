@@ -58,7 +58,7 @@ experiments() {  # experiments NAME FILE [OPTIONS] ...: one sweep each, all at o
   done
   wait
   nvidia-smi --query-gpu=name,memory.used --format=csv >"$out/gpu.txt" 2>&1
-  tar -czf "$out/experiments.tar.gz" -C runs/gpu --exclude=checkpoints .
+  tar -czf "$out/experiments.tar.gz" -C runs/gpu --exclude=checkpoints --exclude=.lock .
 }
 EXP_REACHER=("exp2_reacher_report-final experiments/exp2_reacher_report.toml --grid strategy=final"
   "exp2_reacher_report-kfinal experiments/exp2_reacher_report.toml --grid strategy=kfinal"
