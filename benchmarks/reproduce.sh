@@ -87,7 +87,12 @@ case $step in
     for task in slide pick-and-place; do
       run "envstep-$task" 140 python benchmarks/env_step.py --env "panda-$task" \
         --batch-sizes 16 1024 --out "$out/envstep-$task"
-    done ;;
+    done
+    # The solver's while loops (a host round trip per iteration) as CUDA-graph nodes:
+    # 9% off the MJX Reacher's step; the object tasks run a solver loop in each substep.
+    XLA_FLAGS="$COMMAND_BUFFERS" run envstep-push-command-buffers 90 python \
+      benchmarks/env_step.py --env panda-push --batch-sizes 16 \
+      --out "$out/envstep-push-command-buffers" ;;
   object-push)  # SAC+HER on one object task per call (object_task above)
     object_task push ;;
   object-pick-and-place)
