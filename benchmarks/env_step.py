@@ -2,6 +2,7 @@
 
 python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
     python benchmarks/env_step.py --env panda-push --brax-peer ant --batch-sizes 16 1024
+    python benchmarks/env_step.py --env panda-push --batch-sizes 16 --ls-iterations 10 5
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import jax
 import tyro
+from mujoco import mjx
 
 from benchmarks.common import time_compiled, write_results
 from envs import make_env
@@ -29,6 +31,9 @@ class Args:
     brax_peer: str | None = None
     """Also time this brax MJX env at the same batch sizes: reacher (ours' peer), or
     ant or humanoid (contacts, the object tasks' peers)."""
+    ls_iterations: tuple[int, ...] = ()
+    """Also time the env with each of these line-search caps (opt.ls_iterations; MJX
+    runs every step of it under vmap), as rows named env-lsN: what a lower cap saves."""
     out: Path = Path("results/env_step")
     """Output path stem (.json and .md are written)."""
 
@@ -71,6 +76,13 @@ def brax_env(name: str):
 def main(args: Args) -> None:
     rows = []
     envs = [(args.env, make_env(args.env))]
+    for cap in args.ls_iterations:
+        env = make_env(args.env)
+        if not hasattr(env, "mj_model"):
+            raise SystemExit(f"error: --ls-iterations: {args.env} has no MuJoCo model")
+        env.mj_model.opt.ls_iterations = cap
+        env.model = mjx.put_model(env.mj_model)  # the model the env steps
+        envs.append((f"{args.env}-ls{cap}", env))
     if args.brax_peer:
         envs.append((f"brax-{args.brax_peer}", brax_env(args.brax_peer)))
     columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: object-envstep, object-push, object-pick-and-place, object-slide, kstudy-push,
-# experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic, scaling,
-# analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
+# Steps: object-envstep, object-solver, object-push, object-pick-and-place, object-slide,
+# kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
+# scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
@@ -87,9 +87,12 @@ case $step in
     for task in slide pick-and-place; do
       run "envstep-$task" 140 python benchmarks/env_step.py --env "panda-$task" \
         --batch-sizes 16 1024 --out "$out/envstep-$task"
-    done
-    # The solver's while loops (a host round trip per iteration) as CUDA-graph nodes:
-    # 9% off the MJX Reacher's step; the object tasks run a solver loop in each substep.
+    done ;;
+  object-solver)  # push's 16-env step with the line search capped at 10 (the MJCF's), 5
+    # and 3 steps (vmapped, MJX runs every step of it: BENCHMARKS.md), then with XLA
+    # command buffers capturing the solver's while loops too (9% off the MJX Reacher's)
+    run envstep-push-ls 240 python benchmarks/env_step.py --env panda-push \
+      --batch-sizes 16 --ls-iterations 5 3 --out "$out/envstep-push-ls"
     XLA_FLAGS="$COMMAND_BUFFERS" run envstep-push-command-buffers 90 python \
       benchmarks/env_step.py --env panda-push --batch-sizes 16 \
       --out "$out/envstep-push-command-buffers" ;;
@@ -209,7 +212,7 @@ case $step in
       --out "$out/target-512-bfloat16"
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
-    for each in object-envstep object-push object-pick-and-place object-slide kstudy-push \
+    for each in object-envstep object-solver object-push object-pick-and-place object-slide kstudy-push \
       experiments exp-reacher exp-panda exp-k kablation panda panda-analytic scaling analytic \
       envstep flags train-flags precision mjx-epoch kernels brax-sac brax-sac-1024 breakdown \
       targets; do

@@ -1,0 +1,78 @@
+"""C MuJoCo's constraint solver over scripted panda-push episodes (our MJCF, float64):
+Newton iterations per 2 ms step and line-search evaluations per iteration, against the
+MJCF's caps (what MJX, which runs every line-search step under vmap, could cap lower).
+
+    python benchmarks/solver_stats.py --episodes 8 [--ls-iterations 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import jax
+import mujoco
+import numpy as np
+
+from envs.panda import NEUTRAL
+from envs.panda_push import PandaPush
+
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+
+
+def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Newton iterations per 2 ms step, and line-search evaluations per iteration, of
+    the scripted pusher on the push test's tasks (PRNGKey(0))."""
+    if str(TESTS) not in sys.path:
+        sys.path.insert(0, str(TESTS))
+    from object_tasks import CSim, jax_float, jit, run_c_episode
+    from panda_push_reference import scripted_action
+
+    iterations, evaluations = [], []
+
+    class CountingSim(CSim):
+        def step(self, action, record=None):
+            targets = self.targets(action)
+            for _ in range(self.env.n_substeps):
+                self.set_inputs(targets)
+                mujoco.mj_step(self.m, self.d)
+                n = int(self.d.solver_niter[0])
+                iterations.append(n)
+                stats = self.d.solver[: min(n, len(self.d.solver))]
+                evaluations.extend(int(stat.neval) for stat in stats)
+
+    policy = jit(scripted_action)
+    keys = jax.random.split(jax.random.PRNGKey(0), 64)[:episodes]
+    goals, cubes = jax.jit(jax.vmap(env.sample_goal_and_object))(keys)
+    sim = CountingSim(env)
+    for goal, cube in zip(np.asarray(goals, np.float64), np.asarray(cubes, np.float64),
+                          strict=True):  # fmt: skip
+        qpos = np.concatenate([NEUTRAL, cube, [1.0, 0.0, 0.0, 0.0]])
+        run_c_episode(sim, qpos, goal, lambda obs, _: policy(jax_float(obs)))
+    return np.array(iterations), np.array(evaluations)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=8, help="at most 64")
+    parser.add_argument("--ls-iterations", type=int, default=None,
+                        help="the line-search cap to run with (default: the MJCF's)")  # fmt: skip
+    args = parser.parse_args()
+    if not 1 <= args.episodes <= 64:
+        parser.error(f"--episodes must be in 1..64, got {args.episodes}")
+    env = PandaPush()
+    if args.ls_iterations is not None:
+        env.mj_model.opt.ls_iterations = args.ls_iterations
+    opt = env.mj_model.opt
+    print(f"caps: {opt.iterations} Newton iterations, {opt.ls_iterations} line-search steps")
+    iterations, evaluations = scripted_episodes(env, args.episodes)
+    print(f"{len(iterations)} steps: Newton iterations mean {iterations.mean():.2f}, max "
+          f"{iterations.max()}; line-search evaluations per iteration mean "
+          f"{evaluations.mean():.2f}, max {evaluations.max()}")  # fmt: skip
+    for cap in (3, 4, 5, 6, 8):
+        print(f"  iterations with more than {cap} evaluations: {np.mean(evaluations > cap):.2%}")
+
+
+if __name__ == "__main__":
+    main()
