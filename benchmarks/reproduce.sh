@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: object-envstep, object-solver, object-push, object-pick-and-place, object-slide,
+# Steps: object-solver, object-push, object-pick-and-place, object-slide, object-envstep,
 # kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
 # scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
@@ -72,7 +72,8 @@ EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid s
 # cycles of 256 episodes, 200 updates of 1,024 per cycle, 100 evaluation episodes), as many
 # epochs as fit. The object tasks' env step takes 30-36 ms at 16 envs on an H100
 # (object-envstep), so quick's 2,500 sequential steps an epoch would leave about 6 epochs
-# in a call; these take about 20 s each. No checkpoints: each call gets a bare machine.
+# in a call; these should take about 20 s each (estimated from the 16- and 1,024-env
+# steps). No checkpoints: each call gets a bare machine.
 object_task() {  # object_task TASK
   experiments "train-$1 --env panda-$1 --grid strategy=future --seeds 2 --epochs 100 \
     --episodes 256 --cycles 5 --updates 200 --batch-size 1024 --eval-episodes 100 \
@@ -80,14 +81,6 @@ object_task() {  # object_task TASK
 }
 
 case $step in
-  object-envstep)  # the object tasks' env step at 16 and 1,024 envs, push's beside brax's
-    # MJX ant (contacts); 45-55 s of compile per size on an H100 (790ac69)
-    run envstep-push 170 python benchmarks/env_step.py --env panda-push --brax-peer ant \
-      --batch-sizes 16 1024 --out "$out/envstep-push"
-    for task in slide pick-and-place; do
-      run "envstep-$task" 140 python benchmarks/env_step.py --env "panda-$task" \
-        --batch-sizes 16 1024 --out "$out/envstep-$task"
-    done ;;
   object-solver)  # push's 16-env step with the line search capped at 10 (the MJCF's), 5
     # and 3 steps (vmapped, MJX runs every step of it: BENCHMARKS.md), then with XLA
     # command buffers capturing the solver's while loops too (9% off the MJX Reacher's)
@@ -102,6 +95,14 @@ case $step in
     object_task pick-and-place ;;
   object-slide)
     object_task slide ;;
+  object-envstep)  # the object tasks' env step at 16 and 1,024 envs, push's beside brax's
+    # MJX ant (contacts); 45-55 s of compile per size on an H100 (790ac69)
+    run envstep-push 170 python benchmarks/env_step.py --env panda-push --brax-peer ant \
+      --batch-sizes 16 1024 --out "$out/envstep-push"
+    for task in slide pick-and-place; do
+      run "envstep-$task" 140 python benchmarks/env_step.py --env "panda-$task" \
+        --batch-sizes 16 1024 --out "$out/envstep-$task"
+    done ;;
   kstudy-push)  # the k study on push: k final, future, episode x k 1..16, and final (no k),
     # 5 seeds, quick's protocol: 80 runs in one program. On an H100 (790ac69) no epoch
     # finished within 300 s, beside two other sweeps: 40 epochs do not fit one call.
@@ -212,10 +213,10 @@ case $step in
       --out "$out/target-512-bfloat16"
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
-    for each in object-envstep object-solver object-push object-pick-and-place object-slide kstudy-push \
-      experiments exp-reacher exp-panda exp-k kablation panda panda-analytic scaling analytic \
-      envstep flags train-flags precision mjx-epoch kernels brax-sac brax-sac-1024 breakdown \
-      targets; do
+    for each in object-solver object-push object-pick-and-place object-slide object-envstep \
+      kstudy-push experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
+      scaling analytic envstep flags train-flags precision mjx-epoch kernels brax-sac \
+      brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;
