@@ -83,6 +83,8 @@ def ablation(rows: list[dict], versus: str, label_by: tuple[str, ...], epoch: in
     per run]}}` and the epoch read (default: the last one every run has)."""
     if versus not in SETTINGS:
         raise ConfigError(f"--versus {versus}: not a setting; choose from {', '.join(SETTINGS)}")
+    if versus in label_by:
+        raise ConfigError(f"--versus {versus} is the x axis; leave it out of --label-by")
     others = label_by or tuple(
         name for name in SETTINGS if name != versus and len({str(r.get(name)) for r in rows}) > 1
     )

@@ -97,7 +97,8 @@ def test_versus_plot_draws_a_setup_without_the_setting_as_a_level(tmp_path):
     "options, message",
     [({"versus": "colour"}, "--versus colour: not a setting"),
      ({"versus": "k", "epoch": 41}, "--epoch 41: every run has epochs 1 to 40"),
-     ({"epoch": 3}, "give --versus too")],
+     ({"epoch": 3}, "give --versus too"),
+     ({"versus": "k", "label_by": ("k",)}, "leave it out of --label-by")],
 )  # fmt: skip
 def test_bad_versus_options_get_one_clear_error(tmp_path, options, message):
     with pytest.raises(ConfigError, match=message):
