@@ -2,7 +2,7 @@
 
 python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
     python benchmarks/env_step.py --env panda-push --brax-peer ant --batch-sizes 16 1024
-    python benchmarks/env_step.py --env panda-push --batch-sizes 16 --ls-iterations 10 5
+    python benchmarks/env_step.py --env panda-push --batch-sizes 16 --ls-iterations 5 3
 """
 
 from __future__ import annotations
@@ -80,6 +80,8 @@ def main(args: Args) -> None:
         env = make_env(args.env)
         if not hasattr(env, "mj_model"):
             raise SystemExit(f"error: --ls-iterations: {args.env} has no MuJoCo model")
+        if cap < 0:
+            raise SystemExit(f"error: --ls-iterations must be >= 0, got {cap}")
         env.mj_model.opt.ls_iterations = cap
         env.model = mjx.put_model(env.mj_model)  # the model the env steps
         envs.append((f"{args.env}-ls{cap}", env))
