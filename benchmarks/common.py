@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import importlib
 import json
+import sys
 import time
 from pathlib import Path
 
 import jax
+import numpy as np
+
+TESTS = Path(__file__).resolve().parents[1] / "tests"
 
 
 def time_compiled(fn, *args, repeats: int = 5) -> float:
@@ -47,3 +52,18 @@ def _fmt(value) -> str:
     if isinstance(value, float):
         return f"{value:,.4g}" if abs(value) < 1000 else f"{value:,.0f}"
     return str(value)
+
+
+def tests_module(name: str):
+    """A module of tests/ (the scripted policies and C MuJoCo episodes of the object
+    tasks), imported as the tests import it."""
+    if str(TESTS) not in sys.path:
+        sys.path.insert(0, str(TESTS))
+    return importlib.import_module(name)
+
+
+def rollout_tasks(sample, episodes: int, seed: int = 0) -> tuple[np.ndarray, ...]:
+    """What `sample(key)` draws (goal, object start) for the first `episodes` of an
+    object test's 64-episode rollout of PRNGKey(seed), as float64 `[episodes, ...]`."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), 64)[:episodes]
+    return tuple(np.asarray(x, np.float64) for x in jax.jit(jax.vmap(sample))(keys))

@@ -14,37 +14,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-from pathlib import Path
 
 import jax
 import numpy as np
 
+from benchmarks.common import rollout_tasks, tests_module
 from envs.panda import NEUTRAL
 from envs.panda_pick_and_place import PandaPickAndPlace
-
-TESTS = Path(__file__).resolve().parents[1] / "tests"
-
-
-def _reference():
-    """tests/panda_pick_and_place_reference.py: the scripted picker, C episodes."""
-    if str(TESTS) not in sys.path:
-        sys.path.insert(0, str(TESTS))
-    import panda_pick_and_place_reference
-
-    return panda_pick_and_place_reference
-
-
-def tasks(env: PandaPickAndPlace, episodes: int) -> tuple[np.ndarray, np.ndarray]:
-    """Goals and cube positions `[episodes, 3]` of the test's rollout (PRNGKey(0))."""
-    keys = jax.random.split(jax.random.PRNGKey(0), 64)[:episodes]
-    goal, cube = jax.jit(jax.vmap(env.sample_task))(keys)
-    return np.asarray(goal, np.float64), np.asarray(cube, np.float64)
 
 
 def c_mujoco(env, goals, cubes) -> list[float]:
     """Final distances of the scripted picker's episodes in C MuJoCo."""
-    c_episode, out = _reference().c_episode, []
+    c_episode, out = tests_module("panda_pick_and_place_reference").c_episode, []
     for goal, cube in zip(goals, cubes, strict=True):
         qpos = np.concatenate([NEUTRAL, [0.0, 0.0], cube, [1.0, 0.0, 0.0, 0.0]])
         obs, _ = c_episode(env, qpos, goal)
@@ -58,7 +39,7 @@ def panda_gym(goals, cubes, steps: int) -> list[float]:
     import panda_gym  # noqa: F401  (registers the envs)
 
     env = gym.make("PandaPickAndPlace-v3").unwrapped
-    policy = jax.jit(_reference().scripted_action)
+    policy = jax.jit(tests_module("panda_pick_and_place_reference").scripted_action)
     out = []
     for goal, cube in zip(goals, cubes, strict=True):
         env.reset(seed=0)
@@ -80,7 +61,7 @@ def main() -> None:
     parser.add_argument("--panda-gym", action="store_true", help="also in panda-gym (PyBullet)")
     args = parser.parse_args()
     env = PandaPickAndPlace()
-    goals, cubes = tasks(env, args.episodes)
+    goals, cubes = rollout_tasks(env.sample_task, args.episodes)
     results = {}
     if args.panda_gym:
         results["panda_gym"] = panda_gym(goals, cubes, env.episode_length)

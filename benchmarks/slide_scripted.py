@@ -11,33 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-from pathlib import Path
 
-import jax
 import numpy as np
 
+from benchmarks.common import rollout_tasks, tests_module
 from envs.panda import NEUTRAL
 from envs.panda_slide import PandaSlide
 
-TESTS = Path(__file__).resolve().parents[1] / "tests"
 PUCK, GOAL = slice(6, 9), slice(18, 21)
-
-
-def _reference():
-    """tests/panda_slide_reference.py: the scripted striker, C episodes."""
-    if str(TESTS) not in sys.path:
-        sys.path.insert(0, str(TESTS))
-    import panda_slide_reference
-
-    return panda_slide_reference
-
-
-def tasks(env: PandaSlide, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Goals and puck starts `[episodes, 3]` of the test's 64 rollout keys (PRNGKey(seed))."""
-    keys = jax.random.split(jax.random.PRNGKey(seed), 64)[:episodes]
-    goal, puck = jax.jit(jax.vmap(env.sample_goal_and_object))(keys)
-    return np.asarray(goal, np.float64), np.asarray(puck, np.float64)
 
 
 def main() -> None:
@@ -48,8 +29,9 @@ def main() -> None:
     if not 1 <= args.episodes <= 64:
         parser.error(f"--episodes must be in 1..64, got {args.episodes}")
     env = PandaSlide()
-    goals, pucks = tasks(env, args.episodes, args.seed)
-    episode, distances = _reference().c_scripted_episode, []
+    goals, pucks = rollout_tasks(env.sample_goal_and_object, args.episodes, args.seed)
+    episode = tests_module("panda_slide_reference").c_scripted_episode
+    distances = []
     for number, (goal, puck) in enumerate(zip(goals, pucks, strict=True)):
         qpos = np.concatenate([NEUTRAL, puck, [1.0, 0.0, 0.0, 0.0]])  # arm, free puck
         obs, _ = episode(env, qpos, goal)

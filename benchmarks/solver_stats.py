@@ -8,48 +8,35 @@ MJCF's caps (what MJX, which runs every line-search step under vmap, could cap l
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
-import jax
-import mujoco
 import numpy as np
 
+from benchmarks.common import rollout_tasks, tests_module
 from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush
-
-TESTS = Path(__file__).resolve().parents[1] / "tests"
 
 
 def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, np.ndarray]:
     """Newton iterations per 2 ms step, and line-search evaluations per iteration, of
     the scripted pusher on the push test's tasks (PRNGKey(0))."""
-    if str(TESTS) not in sys.path:
-        sys.path.insert(0, str(TESTS))
-    from object_tasks import CSim, jax_float, jit, run_c_episode
-    from panda_push_reference import scripted_action
-
+    object_tasks = tests_module("object_tasks")
     iterations, evaluations = [], []
 
-    class CountingSim(CSim):
-        def step(self, action, record=None):
-            targets = self.targets(action)
-            for _ in range(self.env.n_substeps):
-                self.set_inputs(targets)
-                mujoco.mj_step(self.m, self.d)
-                n = int(self.d.solver_niter[0])
-                iterations.append(n)
-                stats = self.d.solver[: min(n, len(self.d.solver))]
-                evaluations.extend(int(stat.neval) for stat in stats)
+    class CountingSim(object_tasks.CSim):
+        def substep(self):
+            super().substep()
+            n = int(self.d.solver_niter[0])
+            iterations.append(n)
+            stats = self.d.solver[: min(n, len(self.d.solver))]
+            evaluations.extend(int(stat.neval) for stat in stats)
 
-    policy = jit(scripted_action)
-    keys = jax.random.split(jax.random.PRNGKey(0), 64)[:episodes]
-    goals, cubes = jax.jit(jax.vmap(env.sample_goal_and_object))(keys)
+    policy = object_tasks.jit(tests_module("panda_push_reference").scripted_action)
     sim = CountingSim(env)
-    for goal, cube in zip(np.asarray(goals, np.float64), np.asarray(cubes, np.float64),
-                          strict=True):  # fmt: skip
+    for goal, cube in zip(*rollout_tasks(env.sample_goal_and_object, episodes), strict=True):
         qpos = np.concatenate([NEUTRAL, cube, [1.0, 0.0, 0.0, 0.0]])
-        run_c_episode(sim, qpos, goal, lambda obs, _: policy(jax_float(obs)))
+        object_tasks.run_c_episode(
+            sim, qpos, goal, lambda obs, _: policy(object_tasks.jax_float(obs))
+        )
     return np.array(iterations), np.array(evaluations)
 
 

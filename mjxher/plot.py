@@ -54,11 +54,15 @@ def read_epochs(folder: Path) -> list[dict]:
     raise ConfigError(f"{folder} holds no results.csv (a sweep) or metrics.csv (a run)")
 
 
-def setups(rows: list[dict], label_by: tuple[str, ...]) -> dict[str, dict[str, list[dict]]]:
-    """`{legend label: {run: its rows}}`, a setup being the runs that differ only in seed."""
+def setups(
+    rows: list[dict], label_by: tuple[str, ...], leave_out: tuple[str, ...] = ()
+) -> dict[str, dict[str, list[dict]]]:
+    """`{legend label: {run: its rows}}`, a setup being the runs that differ only in seed
+    (and in the settings of `leave_out`, which the default labels leave out)."""
     names = label_by or tuple(
-        name for name in SETTINGS if len({str(row.get(name)) for row in rows}) > 1
-    )
+        name for name in SETTINGS
+        if name not in leave_out and len({str(row.get(name)) for row in rows}) > 1
+    )  # fmt: skip
     unknown = [name for name in names if name not in SETTINGS]
     if unknown:
         raise ConfigError(f"--label-by {', '.join(unknown)}: not settings; choose from "
@@ -85,23 +89,18 @@ def ablation(rows: list[dict], versus: str, label_by: tuple[str, ...], epoch: in
         raise ConfigError(f"--versus {versus}: not a setting; choose from {', '.join(SETTINGS)}")
     if versus in label_by:
         raise ConfigError(f"--versus {versus} is the x axis; leave it out of --label-by")
-    others = label_by or tuple(
-        name for name in SETTINGS if name != versus and len({str(r.get(name)) for r in rows}) > 1
-    )
-    histories: dict[str, list[dict]] = {}
-    for row in rows:
-        histories.setdefault(row["run"], []).append(row)
-    common = min(len(history) for history in histories.values())
+    grouped = setups(rows, label_by, leave_out=(versus,))
+    common = min(len(history) for runs in grouped.values() for history in runs.values())
     epoch = common if epoch is None else epoch
     if not 1 <= epoch <= common:
         raise ConfigError(f"--epoch {epoch}: every run has epochs 1 to {common}")
     points: dict[str, dict] = {}
-    for history in histories.values():
-        success = [row["eval_success_rate"] for row in sorted(history, key=lambda r: r["epoch"])]
-        first = history[0]
-        label = ", ".join(f"{name}={first.get(name)}" for name in others) or "all runs"
-        point = (success[epoch - 1], float(np.mean(success[:epoch])))
-        points.setdefault(label, {}).setdefault(first.get(versus), []).append(point)
+    for label, runs in grouped.items():
+        for history in runs.values():
+            by_epoch = sorted(history, key=lambda row: row["epoch"])
+            success = [row["eval_success_rate"] for row in by_epoch]
+            point = (success[epoch - 1], float(np.mean(success[:epoch])))
+            points.setdefault(label, {}).setdefault(history[0].get(versus), []).append(point)
     return points, epoch
 
 

@@ -107,7 +107,11 @@ class CSim:
             if record is not None:
                 for name, values in record.items():
                     values.append(getattr(self.d, name).copy())
-            mujoco.mj_step(self.m, self.d)
+            self.substep()
+
+    def substep(self):
+        """One 2 ms step of C MuJoCo (a subclass may read the solver's statistics after it)."""
+        mujoco.mj_step(self.m, self.d)
 
 
 def run_c_episode(sim: CSim, qpos: np.ndarray, goal: np.ndarray, act, fields=()):

@@ -11,7 +11,7 @@ import pytest
 
 from mjxher.config import ConfigError
 from mjxher.logger import MetricsWriter
-from mjxher.plot import PlotConfig, ablation, plot, read_epochs, setups
+from mjxher.plot import PlotConfig, ablation, draw_ablation, plot, read_epochs, setups
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "docs" / "results" / "h100-b61277a" / "panda-analytic"  # a real 40-epoch sweep
@@ -87,7 +87,22 @@ def test_versus_k_reads_each_runs_success_at_the_epoch():
 
 
 def test_versus_plot_draws_a_setup_without_the_setting_as_a_level(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     final = _run_folder(tmp_path / "final", "final", [0.3, 0.5, 0.7, 0.8, 0.9])
+    rows = [r for r in read_epochs(KABLATION) if r["strategy"] == "kfinal"] + read_epochs(final)
+    points, epoch = ablation(rows, "k", ("strategy",), 5)
+    figure, axes = plt.subplots(1, 2)
+    draw_ablation(axes, points, epoch, "k")
+    lines = {line.get_label().split(" (")[0]: line for line in axes[0].lines}
+    plt.close(figure)
+    assert list(lines["strategy=kfinal"].get_xdata()) == [0, 1, 2, 3]  # k = 1, 2, 4, 8
+    level = lines["strategy=final"]  # one run at k = 4 only: drawn across every k
+    assert level.get_linestyle() == "--" and list(level.get_xdata()) == [0, 3]
+    assert list(level.get_ydata()) == pytest.approx([90.0, 90.0])  # its epoch-5 success
     out = plot(PlotConfig(dirs=(KABLATION, final), out=tmp_path / "k.png", versus="k",
                           select=("strategy=kfinal,final",), label_by=("strategy",)))  # fmt: skip
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -98,7 +113,8 @@ def test_versus_plot_draws_a_setup_without_the_setting_as_a_level(tmp_path):
     [({"versus": "colour"}, "--versus colour: not a setting"),
      ({"versus": "k", "epoch": 41}, "--epoch 41: every run has epochs 1 to 40"),
      ({"epoch": 3}, "give --versus too"),
-     ({"versus": "k", "label_by": ("k",)}, "leave it out of --label-by")],
+     ({"versus": "k", "label_by": ("k",)}, "leave it out of --label-by"),
+     ({"versus": "k", "label_by": ("colour",)}, "--label-by colour: not settings")],
 )  # fmt: skip
 def test_bad_versus_options_get_one_clear_error(tmp_path, options, message):
     with pytest.raises(ConfigError, match=message):
