@@ -1,12 +1,14 @@
 """Env-only throughput and latency: one batched step, and a scanned rollout, per batch size.
 
-python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
+    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
     python benchmarks/env_step.py --env panda-push --brax-peer ant --batch-sizes 16 1024
-    python benchmarks/env_step.py --env panda-push --batch-sizes 16 --ls-iterations 5 3
+    python benchmarks/env_step.py --env panda-push --batch-sizes 16 \
+        --solver ls_iterations=5 iterations=4,ls_iterations=3 --compile-threads 3
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import time
 from pathlib import Path
@@ -18,6 +20,10 @@ from mujoco import mjx
 from benchmarks.common import time_compiled, write_results
 from envs import make_env
 from mjxher.provenance import provenance
+
+# The MuJoCo solver options a --solver variant may set, with their types.
+SOLVER_OPTIONS = {"iterations": int, "ls_iterations": int, "tolerance": float,
+                  "ls_tolerance": float}  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,9 +37,15 @@ class Args:
     brax_peer: str | None = None
     """Also time this brax MJX env at the same batch sizes: reacher (ours' peer), or
     ant or humanoid (contacts, the object tasks' peers)."""
-    ls_iterations: tuple[int, ...] = ()
-    """Also time the env with each of these line-search caps (opt.ls_iterations; MJX
-    runs every step of it under vmap), as rows named env-lsN: what a lower cap saves."""
+    solver: tuple[str, ...] = ()
+    """Also time the env with each of these solver variants, NAME=VALUE[,NAME=VALUE]
+    over the model's opt (iterations, ls_iterations, tolerance, ls_tolerance), as rows
+    named env[variant]: what a lower cap saves (under vmap MJX runs every line-search
+    step, and Newton iterations until the slowest env is done)."""
+    compile_threads: int = 1
+    """Compile this many programs side by side (XLA compiles with the GIL released).
+    Above 1, all compile before any is timed, so that no timing shares the host with a
+    compile."""
     out: Path = Path("results/env_step")
     """Output path stem (.json and .md are written)."""
 
@@ -52,19 +64,49 @@ def make_rollout(env, batch: int, steps: int):
     return jax.jit(rollout)
 
 
-def measure(env, name: str, batch: int, steps: int) -> dict:
-    key = jax.random.PRNGKey(0)
+def parse_solver_variant(text: str) -> dict:
+    """`iterations=4,ls_iterations=3` as {name: typed value}; SystemExit on bad input."""
+    variant = {}
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        if not sep or name not in SOLVER_OPTIONS:
+            raise SystemExit(f"error: --solver {text!r}: expected NAME=VALUE[,NAME=VALUE] "
+                             f"with NAME in {', '.join(SOLVER_OPTIONS)}")  # fmt: skip
+        try:
+            number = SOLVER_OPTIONS[name](value)
+        except ValueError:
+            raise SystemExit(f"error: --solver {text!r}: {name} must be a number") from None
+        if number < 0:
+            raise SystemExit(f"error: --solver {text!r}: {name} must be >= 0")
+        variant[name] = number
+    return variant
+
+
+def with_solver(name: str, variant: dict):
+    """A fresh env `name` whose MJX model has these opt values."""
+    # The closed-form envs keep the MJX model they were derived from but never step it.
+    if name.endswith("-analytic"):
+        raise SystemExit(f"error: --solver: {name} is closed-form; it has no MuJoCo solver")
+    env = make_env(name)
+    for option, value in variant.items():
+        setattr(env.mj_model.opt, option, value)
+    env.model = mjx.put_model(env.mj_model)  # the model the env steps
+    return env
+
+
+def compile_rollout(env, batch: int, steps: int):
     start = time.perf_counter()
-    rollout = make_rollout(env, batch, steps).lower(key).compile()
-    compile_s = time.perf_counter() - start
-    seconds = time_compiled(rollout, key)
-    return {
-        "env": name,
-        "batch": batch,
-        "compile_s": compile_s,
-        "ms_per_batched_step": 1e3 * seconds / steps,
-        "steps_per_s": batch * steps / seconds,
-    }
+    compiled = make_rollout(env, batch, steps).lower(jax.random.PRNGKey(0)).compile()
+    return compiled, time.perf_counter() - start
+
+
+def compiled(jobs: list, args: Args):
+    """(rollout, compile seconds) per job: one at a time as the loop asks for them, or,
+    with several threads, all of them first."""
+    if args.compile_threads == 1:
+        return (compile_rollout(env, batch, args.steps) for _, env, batch in jobs)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=args.compile_threads) as pool:
+        return list(pool.map(lambda job: compile_rollout(job[1], job[2], args.steps), jobs))
 
 
 def brax_env(name: str):
@@ -74,25 +116,24 @@ def brax_env(name: str):
 
 
 def main(args: Args) -> None:
-    rows = []
+    if args.compile_threads < 1:
+        raise SystemExit(f"error: --compile-threads must be >= 1, got {args.compile_threads}")
     envs = [(args.env, make_env(args.env))]
-    for cap in args.ls_iterations:
-        env = make_env(args.env)
-        if not hasattr(env, "mj_model"):
-            raise SystemExit(f"error: --ls-iterations: {args.env} has no MuJoCo model")
-        if cap < 0:
-            raise SystemExit(f"error: --ls-iterations must be >= 0, got {cap}")
-        env.mj_model.opt.ls_iterations = cap
-        env.model = mjx.put_model(env.mj_model)  # the model the env steps
-        envs.append((f"{args.env}-ls{cap}", env))
+    envs += [(f"{args.env}[{text}]", with_solver(args.env, parse_solver_variant(text)))
+             for text in args.solver]  # fmt: skip
     if args.brax_peer:
         envs.append((f"brax-{args.brax_peer}", brax_env(args.brax_peer)))
+    jobs = [(name, env, batch) for name, env in envs for batch in args.batch_sizes]
     columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
-    meta = {**provenance(), "steps": args.steps}
-    for name, env in envs:
-        for batch in args.batch_sizes:
-            rows.append(measure(env, name, batch, args.steps))
-            write_results(args.out, rows, columns, meta)  # after each size: none lost if stopped
+    meta = {**provenance(), "steps": args.steps, "compile_threads": args.compile_threads}
+    rows = []
+    for (name, _, batch), (rollout, compile_s) in zip(jobs, compiled(jobs, args), strict=True):
+        seconds = time_compiled(rollout, jax.random.PRNGKey(0))
+        rows.append({"env": name, "batch": batch, "compile_s": compile_s,
+                     "ms_per_batched_step": 1e3 * seconds / args.steps,
+                     "steps_per_s": batch * args.steps / seconds})  # fmt: skip
+        print(f"{name} x {batch}: {rows[-1]['ms_per_batched_step']:.2f} ms", flush=True)
+        write_results(args.out, rows, columns, meta)  # after each: none lost if stopped
 
 
 if __name__ == "__main__":

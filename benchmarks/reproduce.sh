@@ -81,12 +81,18 @@ object_task() {  # object_task TASK
 }
 
 case $step in
-  object-solver)  # push's 16-env step with the line search capped at 10 (the MJCF's), 5
-    # and 3 steps (vmapped, MJX runs every step of it: BENCHMARKS.md), then with XLA
-    # command buffers capturing the solver's while loops too (9% off the MJX Reacher's)
-    run envstep-push-ls 240 python benchmarks/env_step.py --env panda-push \
-      --batch-sizes 16 --ls-iterations 5 3 --out "$out/envstep-push-ls"
-    XLA_FLAGS="$COMMAND_BUFFERS" run envstep-push-command-buffers 90 python \
+  object-solver)  # push's step with the solver capped lower than the MJCF's 20 Newton
+    # iterations of 10 line-search steps (vmapped, MJX runs every line-search step, and
+    # Newton iterations until the slowest env is done: BENCHMARKS.md), or stopped at a
+    # float32-sized tolerance; then with XLA command buffers capturing the solver's loops
+    run envstep-push-solver 280 python benchmarks/env_step.py --env panda-push \
+      --batch-sizes 16 --compile-threads 6 --solver ls_iterations=5 ls_iterations=3 \
+      iterations=8,ls_iterations=5 iterations=4,ls_iterations=3 tolerance=1e-6 \
+      --out "$out/envstep-push-solver"
+    run envstep-push-solver-1024 180 python benchmarks/env_step.py --env panda-push \
+      --batch-sizes 1024 --compile-threads 4 --solver ls_iterations=3 \
+      iterations=4,ls_iterations=3 tolerance=1e-6 --out "$out/envstep-push-solver-1024"
+    XLA_FLAGS="$COMMAND_BUFFERS" run envstep-push-command-buffers 80 python \
       benchmarks/env_step.py --env panda-push --batch-sizes 16 \
       --out "$out/envstep-push-command-buffers" ;;
   object-push)  # SAC+HER on one object task per call (object_task above)
