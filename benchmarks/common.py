@@ -67,3 +67,27 @@ def rollout_tasks(sample, episodes: int, seed: int = 0) -> tuple[np.ndarray, ...
     object test's 64-episode rollout of PRNGKey(seed), as float64 `[episodes, ...]`."""
     keys = jax.random.split(jax.random.PRNGKey(seed), 64)[:episodes]
     return tuple(np.asarray(x, np.float64) for x in jax.jit(jax.vmap(sample))(keys))
+
+
+# The MuJoCo solver options a --solver variant may set, with their types.
+SOLVER_OPTIONS = {"iterations": int, "ls_iterations": int, "tolerance": float,
+                  "ls_tolerance": float}  # fmt: skip
+
+
+def parse_solver_variant(text: str) -> dict:
+    """A --solver variant, `iterations=4,ls_iterations=3`, as {opt field: typed value};
+    SystemExit on bad input."""
+    variant = {}
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        if not sep or name not in SOLVER_OPTIONS:
+            raise SystemExit(f"error: --solver {text!r}: expected NAME=VALUE[,NAME=VALUE] "
+                             f"with NAME in {', '.join(SOLVER_OPTIONS)}")  # fmt: skip
+        try:
+            number = SOLVER_OPTIONS[name](value)
+        except ValueError:
+            raise SystemExit(f"error: --solver {text!r}: {name} must be a number") from None
+        if number < 0:
+            raise SystemExit(f"error: --solver {text!r}: {name} must be >= 0")
+        variant[name] = number
+    return variant

@@ -17,13 +17,9 @@ import jax
 import tyro
 from mujoco import mjx
 
-from benchmarks.common import time_compiled, write_results
+from benchmarks.common import parse_solver_variant, time_compiled, write_results
 from envs import make_env
 from mjxher.provenance import provenance
-
-# The MuJoCo solver options a --solver variant may set, with their types.
-SOLVER_OPTIONS = {"iterations": int, "ls_iterations": int, "tolerance": float,
-                  "ls_tolerance": float}  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,24 +58,6 @@ def make_rollout(env, batch: int, steps: int):
         return state.obs
 
     return jax.jit(rollout)
-
-
-def parse_solver_variant(text: str) -> dict:
-    """`iterations=4,ls_iterations=3` as {name: typed value}; SystemExit on bad input."""
-    variant = {}
-    for part in text.split(","):
-        name, sep, value = part.partition("=")
-        if not sep or name not in SOLVER_OPTIONS:
-            raise SystemExit(f"error: --solver {text!r}: expected NAME=VALUE[,NAME=VALUE] "
-                             f"with NAME in {', '.join(SOLVER_OPTIONS)}")  # fmt: skip
-        try:
-            number = SOLVER_OPTIONS[name](value)
-        except ValueError:
-            raise SystemExit(f"error: --solver {text!r}: {name} must be a number") from None
-        if number < 0:
-            raise SystemExit(f"error: --solver {text!r}: {name} must be >= 0")
-        variant[name] = number
-    return variant
 
 
 def with_solver(name: str, variant: dict):

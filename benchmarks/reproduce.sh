@@ -84,14 +84,16 @@ case $step in
   object-solver)  # push's step with the solver capped lower than the MJCF's 20 Newton
     # iterations of 10 line-search steps (vmapped, MJX runs every line-search step, and
     # Newton iterations until the slowest env is done: BENCHMARKS.md), or stopped at a
-    # float32-sized tolerance; then with XLA command buffers capturing the solver's loops
+    # float32-sized tolerance; then with XLA command buffers capturing the solver's loops.
+    # (A cap of 3 line-search steps throws the cube away in C: solver_stats.py.)
     run envstep-push-solver 280 python benchmarks/env_step.py --env panda-push \
-      --batch-sizes 16 --compile-threads 6 --solver ls_iterations=5 ls_iterations=3 \
-      iterations=8,ls_iterations=5 iterations=4,ls_iterations=3 tolerance=1e-6 \
-      --out "$out/envstep-push-solver"
+      --batch-sizes 16 --compile-threads 6 --solver ls_iterations=5 tolerance=1e-6 \
+      iterations=8,ls_iterations=5 iterations=6,ls_iterations=5 \
+      iterations=6,ls_iterations=5,tolerance=1e-6 --out "$out/envstep-push-solver"
     run envstep-push-solver-1024 180 python benchmarks/env_step.py --env panda-push \
-      --batch-sizes 1024 --compile-threads 4 --solver ls_iterations=3 \
-      iterations=4,ls_iterations=3 tolerance=1e-6 --out "$out/envstep-push-solver-1024"
+      --batch-sizes 1024 --compile-threads 4 --solver ls_iterations=5 \
+      iterations=6,ls_iterations=5 iterations=6,ls_iterations=5,tolerance=1e-6 \
+      --out "$out/envstep-push-solver-1024"
     XLA_FLAGS="$COMMAND_BUFFERS" run envstep-push-command-buffers 80 python \
       benchmarks/env_step.py --env panda-push --batch-sizes 16 \
       --out "$out/envstep-push-command-buffers" ;;

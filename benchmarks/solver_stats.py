@@ -2,7 +2,7 @@
 Newton iterations per 2 ms step and line-search evaluations per iteration, against the
 MJCF's caps (what MJX, which runs every line-search step under vmap, could cap lower).
 
-    python benchmarks/solver_stats.py --episodes 8 [--ls-iterations 5]
+    python benchmarks/solver_stats.py --episodes 8 [--solver iterations=4,ls_iterations=3]
 """
 
 from __future__ import annotations
@@ -11,16 +11,17 @@ import argparse
 
 import numpy as np
 
-from benchmarks.common import rollout_tasks, tests_module
+from benchmarks.common import parse_solver_variant, rollout_tasks, tests_module
 from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush
 
 
-def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, np.ndarray]:
-    """Newton iterations per 2 ms step, and line-search evaluations per iteration, of
-    the scripted pusher on the push test's tasks (PRNGKey(0))."""
+def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, ...]:
+    """Newton iterations per 2 ms step, line-search evaluations per iteration, and each
+    episode's final cube-goal distance, of the scripted pusher on the push test's tasks
+    (PRNGKey(0))."""
     object_tasks = tests_module("object_tasks")
-    iterations, evaluations = [], []
+    iterations, evaluations, distances = [], [], []
 
     class CountingSim(object_tasks.CSim):
         def substep(self):
@@ -34,26 +35,32 @@ def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, np.nda
     sim = CountingSim(env)
     for goal, cube in zip(*rollout_tasks(env.sample_goal_and_object, episodes), strict=True):
         qpos = np.concatenate([NEUTRAL, cube, [1.0, 0.0, 0.0, 0.0]])
-        object_tasks.run_c_episode(
+        obs, _, _ = object_tasks.run_c_episode(
             sim, qpos, goal, lambda obs, _: policy(object_tasks.jax_float(obs))
         )
-    return np.array(iterations), np.array(evaluations)
+        distances.append(np.linalg.norm(env.achieved_goal(obs[-1]) - goal))
+    return np.array(iterations), np.array(evaluations), np.array(distances)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=8, help="at most 64")
-    parser.add_argument("--ls-iterations", type=int, default=None,
-                        help="the line-search cap to run with (default: the MJCF's)")  # fmt: skip
+    parser.add_argument("--solver", default=None, metavar="NAME=VALUE[,NAME=VALUE]",
+                        help="opt fields to run with (iterations, ls_iterations, tolerance, "
+                             "ls_tolerance; default: the MJCF's)")  # fmt: skip
     args = parser.parse_args()
     if not 1 <= args.episodes <= 64:
         parser.error(f"--episodes must be in 1..64, got {args.episodes}")
     env = PandaPush()
-    if args.ls_iterations is not None:
-        env.mj_model.opt.ls_iterations = args.ls_iterations
+    variant = parse_solver_variant(args.solver) if args.solver else {}
+    for option, value in variant.items():
+        setattr(env.mj_model.opt, option, value)
     opt = env.mj_model.opt
-    print(f"caps: {opt.iterations} Newton iterations, {opt.ls_iterations} line-search steps")
-    iterations, evaluations = scripted_episodes(env, args.episodes)
+    print(f"caps: {opt.iterations} Newton iterations, {opt.ls_iterations} line-search steps; "
+          f"tolerance {opt.tolerance:g}")  # fmt: skip
+    iterations, evaluations, distances = scripted_episodes(env, args.episodes)
+    print(f"scripted success {np.mean(distances < env.threshold):.1%} of {args.episodes}, "
+          f"median final distance {np.median(distances):.4f} m")  # fmt: skip
     print(f"{len(iterations)} steps: Newton iterations mean {iterations.mean():.2f}, max "
           f"{iterations.max()}; line-search evaluations per iteration mean "
           f"{evaluations.mean():.2f}, max {evaluations.max()}")  # fmt: skip
