@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: object-solver, object-push, object-pick-and-place, object-slide, object-envstep,
+# Steps: object-solver, object-train, object-push, object-pick-and-place, object-slide, object-envstep,
 # kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
 # scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
@@ -68,15 +68,15 @@ EXP_PANDA=("exp1_panda_report-future experiments/exp1_panda_report.toml --grid s
   "exp1_panda_report-none experiments/exp1_panda_report.toml --grid strategy=none reward=sparse,dense"
   "exp1_panda_mjxher experiments/exp1_panda_mjxher.toml")
 
-# SAC+HER on panda-TASK for one call: future k=4, 2 seeds, wide batches (an epoch is 5
-# cycles of 256 episodes, 200 updates of 1,024 per cycle, 100 evaluation episodes), as many
-# epochs as fit. The object tasks' env step takes 30-36 ms at 16 envs on an H100
-# (object-envstep), so quick's 2,500 sequential steps an epoch would leave about 6 epochs
-# in a call; these should take about 20 s each (estimated from the 16- and 1,024-env
-# steps). No checkpoints: each call gets a bare machine.
-object_task() {  # object_task TASK
-  experiments "train-$1 --env panda-$1 --grid strategy=future --seeds 2 --epochs 100 \
-    --episodes 256 --cycles 5 --updates 200 --batch-size 1024 --eval-episodes 100 \
+# SAC+HER on panda-TASK: future k=4, 2 seeds, wide batches (an epoch is 5 cycles of 256
+# episodes, 1,000 updates of 1,024 per cycle, 100 evaluation episodes), as many epochs as
+# fit. The object tasks' env step takes 30-36 ms at 16 envs on an H100 (object-envstep),
+# so quick's 2,500 sequential steps an epoch would leave about 6 epochs in a call; these
+# have 250 (estimated 20-30 s an epoch), and an SAC update of one run takes about 0.2 ms
+# on an H100 (scaling). No checkpoints: each call gets a bare machine.
+object_job() {  # object_job TASK: the sweep's name and options, for experiments
+  echo "train-$1 --env panda-$1 --grid strategy=future --seeds 2 --epochs 100 \
+    --episodes 256 --cycles 5 --updates 1000 --batch-size 1024 --eval-episodes 100 \
     --no-checkpoint"
 }
 
@@ -97,12 +97,14 @@ case $step in
     XLA_FLAGS="$COMMAND_BUFFERS" run envstep-push-command-buffers 80 python \
       benchmarks/env_step.py --env panda-push --batch-sizes 16 \
       --out "$out/envstep-push-command-buffers" ;;
-  object-push)  # SAC+HER on one object task per call (object_task above)
-    object_task push ;;
+  object-train)  # SAC+HER on the three object tasks at once (object_job above)
+    experiments "$(object_job push)" "$(object_job pick-and-place)" "$(object_job slide)" ;;
+  object-push)  # one object task per call
+    experiments "$(object_job push)" ;;
   object-pick-and-place)
-    object_task pick-and-place ;;
+    experiments "$(object_job pick-and-place)" ;;
   object-slide)
-    object_task slide ;;
+    experiments "$(object_job slide)" ;;
   object-envstep)  # the object tasks' env step at 16 and 1,024 envs, push's beside brax's
     # MJX ant (contacts); 45-55 s of compile per size on an H100 (790ac69)
     run envstep-push 170 python benchmarks/env_step.py --env panda-push --brax-peer ant \
