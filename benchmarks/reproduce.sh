@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
-# Steps: object-solver, object-train, object-push, object-pick-and-place, object-slide, object-envstep,
-# kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
+# Steps: object-train, object-solver, object-push, object-pick-and-place, object-slide,
+# object-envstep, kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
 # scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
@@ -81,6 +81,8 @@ object_job() {  # object_job TASK: the sweep's name and options, for experiments
 }
 
 case $step in
+  object-train)  # SAC+HER on the three object tasks at once (object_job above)
+    experiments "$(object_job push)" "$(object_job pick-and-place)" "$(object_job slide)" ;;
   object-solver)  # push's step with the solver capped lower than the MJCF's 20 Newton
     # iterations of 10 line-search steps (vmapped, MJX runs every line-search step, and
     # Newton iterations until the slowest env is done: BENCHMARKS.md), or stopped at a
@@ -97,8 +99,6 @@ case $step in
     XLA_FLAGS="$COMMAND_BUFFERS" run envstep-push-command-buffers 80 python \
       benchmarks/env_step.py --env panda-push --batch-sizes 16 \
       --out "$out/envstep-push-command-buffers" ;;
-  object-train)  # SAC+HER on the three object tasks at once (object_job above)
-    experiments "$(object_job push)" "$(object_job pick-and-place)" "$(object_job slide)" ;;
   object-push)  # one object task per call
     experiments "$(object_job push)" ;;
   object-pick-and-place)
