@@ -2,9 +2,9 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: object-train, object-solver, object-push, object-pick-and-place, object-slide,
-# object-envstep, kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation, panda, panda-analytic,
-# scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
-# brax-sac-1024, breakdown, targets, all.
+# object-envstep, kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation,
+# panda, panda-analytic, scaling, analytic, envstep, flags, train-flags, precision,
+# mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
