@@ -223,10 +223,10 @@ case $step in
       --out "$out/target-512-bfloat16"
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
-    for each in object-solver object-push object-pick-and-place object-slide object-envstep \
-      kstudy-push experiments exp-reacher exp-panda exp-k kablation panda panda-analytic \
-      scaling analytic envstep flags train-flags precision mjx-epoch kernels brax-sac \
-      brax-sac-1024 breakdown targets; do
+    for each in object-train object-solver object-push object-pick-and-place object-slide \
+      object-envstep kstudy-push experiments exp-reacher exp-panda exp-k kablation panda \
+      panda-analytic scaling analytic envstep flags train-flags precision mjx-epoch kernels \
+      brax-sac brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
     done ;;
   *) echo "unknown step $step; see the comment at the top of $0" >&2; exit 2 ;;

@@ -13,6 +13,8 @@ import jax
 import jax.numpy as jnp
 import pytest
 
+from benchmarks.common import parse_solver_variant
+from benchmarks.env_step import with_solver
 from benchmarks.epoch_breakdown import SAMPLE_ALONE
 from benchmarks.epoch_breakdown import Args as BreakdownArgs
 from benchmarks.epoch_breakdown import main as epoch_breakdown
@@ -210,3 +212,26 @@ def test_a_benchmark_script_runs_as_the_docs_write_it():
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "--brax-peer" in done.stdout
+
+
+def test_a_solver_variant_reaches_the_model_the_env_steps():
+    variant = parse_solver_variant("iterations=6,ls_iterations=5,tolerance=1e-6")
+    assert variant == {"iterations": 6, "ls_iterations": 5, "tolerance": 1e-6}
+    opt = with_solver("reacher", variant).model.opt
+    assert (int(opt.iterations), int(opt.ls_iterations)) == (6, 5)
+    assert float(opt.tolerance) == pytest.approx(1e-6)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [("iterations", "expected NAME=VALUE"), ("substeps=2", "expected NAME=VALUE"),
+     ("iterations=six", "must be a number"), ("ls_iterations=-1", "must be >= 0")],
+)  # fmt: skip
+def test_a_bad_solver_variant_is_refused_with_its_text(text, message):
+    with pytest.raises(SystemExit, match=message):
+        parse_solver_variant(text)
+
+
+def test_a_solver_variant_of_a_closed_form_env_is_refused():
+    with pytest.raises(SystemExit, match="closed-form"):
+        with_solver("reacher-analytic", {"iterations": 1})
