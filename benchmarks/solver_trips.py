@@ -1,0 +1,80 @@
+"""MJX's Newton iterations per 2 ms step on panda-push, per env and per vmapped solve.
+
+Vmapped, MJX's solver loop runs until the batch's slowest env is done, so a GPU step
+pays for the maximum over the batch (BENCHMARKS.md). The scripted pusher on 16 envs
+(PRNGKey(0)), float32, with the MJCF's solver options or a --solver variant:
+
+    python benchmarks/solver_trips.py --steps 25 [--solver tolerance=1e-6]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import jax
+import numpy as np
+from mujoco import mjx
+from mujoco.mjx._src import solver
+
+from benchmarks.common import parse_solver_variant, tests_module
+from envs.panda_push import PandaPush
+
+
+def count_solver_iterations(batch: int, steps: int, variant: dict) -> np.ndarray:
+    """Newton iterations of every env in every substep's solve: `[solves, batch]`."""
+    counts = []
+    while_loop = jax.lax.while_loop
+
+    def counted_while_loop(cond, body, init):
+        out = while_loop(cond, body, init)
+        if hasattr(out, "solver_niter"):  # the Newton loop's context; MJX drops the count
+            jax.debug.callback(lambda n: counts.append(int(n)), out.solver_niter)
+        return out
+
+    class Lax:  # jax.lax as mjx's solver module sees it, with the loop counted
+        def __getattr__(self, name):
+            return counted_while_loop if name == "while_loop" else getattr(jax.lax, name)
+
+    class Jax:
+        lax = Lax()
+
+        def __getattr__(self, name):
+            return getattr(jax, name)
+
+    env = PandaPush()
+    for option, value in variant.items():
+        setattr(env.mj_model.opt, option, value)
+    env.model = mjx.put_model(env.mj_model)
+    policy = jax.jit(tests_module("panda_push_reference").scripted_action)
+    solver.jax = Jax()
+    try:
+        step = jax.jit(jax.vmap(env.step))
+        state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), batch))
+        for _ in range(steps):
+            state = step(state, policy(state.obs))
+        jax.block_until_ready(state.obs)
+    finally:
+        solver.jax = jax
+    # Under vmap the callback runs once per env, the batch's envs one after another.
+    return np.array(counts).reshape(-1, batch)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=25, help="env steps of 20 substeps")
+    parser.add_argument("--batch", type=int, default=16, help="envs stepped in lockstep")
+    parser.add_argument("--solver", default=None, metavar="NAME=VALUE[,NAME=VALUE]",
+                        help="opt fields to run with (default: the MJCF's)")  # fmt: skip
+    args = parser.parse_args()
+    if args.steps < 1 or args.batch < 1:
+        parser.error("--steps and --batch must be >= 1")
+    variant = parse_solver_variant(args.solver) if args.solver else {}
+    counts = count_solver_iterations(args.batch, args.steps, variant)
+    trips = counts.max(axis=1)
+    print(f"{args.solver or 'the MJCF options'}: {counts.size} env solves; Newton iterations "
+          f"per env mean {counts.mean():.2f}, max {counts.max()}; per vmapped solve (max "
+          f"over {args.batch} envs) mean {trips.mean():.2f}, max {trips.max()}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
