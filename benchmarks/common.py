@@ -10,6 +10,9 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from mujoco import mjx
+
+from envs import make_env
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 
@@ -91,3 +94,16 @@ def parse_solver_variant(text: str) -> dict:
             raise SystemExit(f"error: --solver {text!r}: {name} must be >= 0")
         variant[name] = number
     return variant
+
+
+def env_with_solver(name: str, variant: dict):
+    """A fresh env `name` whose MuJoCo model (C) and MJX model (the one it steps) have
+    these opt values."""
+    # The closed-form envs keep the MJX model they were derived from but never step it.
+    if name.endswith("-analytic"):
+        raise SystemExit(f"error: --solver: {name} is closed-form; it has no MuJoCo solver")
+    env = make_env(name)
+    for option, value in variant.items():
+        setattr(env.mj_model.opt, option, value)
+    env.model = mjx.put_model(env.mj_model)
+    return env

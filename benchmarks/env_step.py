@@ -15,9 +15,13 @@ from pathlib import Path
 
 import jax
 import tyro
-from mujoco import mjx
 
-from benchmarks.common import parse_solver_variant, time_compiled, write_results
+from benchmarks.common import (
+    env_with_solver,
+    parse_solver_variant,
+    time_compiled,
+    write_results,
+)
 from envs import make_env
 from mjxher.provenance import provenance
 
@@ -60,18 +64,6 @@ def make_rollout(env, batch: int, steps: int):
     return jax.jit(rollout)
 
 
-def with_solver(name: str, variant: dict):
-    """A fresh env `name` whose MJX model has these opt values."""
-    # The closed-form envs keep the MJX model they were derived from but never step it.
-    if name.endswith("-analytic"):
-        raise SystemExit(f"error: --solver: {name} is closed-form; it has no MuJoCo solver")
-    env = make_env(name)
-    for option, value in variant.items():
-        setattr(env.mj_model.opt, option, value)
-    env.model = mjx.put_model(env.mj_model)  # the model the env steps
-    return env
-
-
 def compile_rollout(env, batch: int, steps: int):
     start = time.perf_counter()
     compiled = make_rollout(env, batch, steps).lower(jax.random.PRNGKey(0)).compile()
@@ -97,7 +89,7 @@ def main(args: Args) -> None:
     if args.compile_threads < 1:
         raise SystemExit(f"error: --compile-threads must be >= 1, got {args.compile_threads}")
     envs = [(args.env, make_env(args.env))]
-    envs += [(f"{args.env}[{text}]", with_solver(args.env, parse_solver_variant(text)))
+    envs += [(f"{args.env}[{text}]", env_with_solver(args.env, parse_solver_variant(text)))
              for text in args.solver]  # fmt: skip
     if args.brax_peer:
         envs.append((f"brax-{args.brax_peer}", brax_env(args.brax_peer)))

@@ -11,7 +11,12 @@ import argparse
 
 import numpy as np
 
-from benchmarks.common import parse_solver_variant, rollout_tasks, tests_module
+from benchmarks.common import (
+    env_with_solver,
+    parse_solver_variant,
+    rollout_tasks,
+    tests_module,
+)
 from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush
 
@@ -51,10 +56,7 @@ def main() -> None:
     args = parser.parse_args()
     if not 1 <= args.episodes <= 64:
         parser.error(f"--episodes must be in 1..64, got {args.episodes}")
-    env = PandaPush()
-    variant = parse_solver_variant(args.solver) if args.solver else {}
-    for option, value in variant.items():
-        setattr(env.mj_model.opt, option, value)
+    env = env_with_solver("panda-push", parse_solver_variant(args.solver) if args.solver else {})
     opt = env.mj_model.opt
     print(f"caps: {opt.iterations} Newton iterations, {opt.ls_iterations} line-search steps; "
           f"tolerance {opt.tolerance:g}")  # fmt: skip

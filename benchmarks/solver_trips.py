@@ -10,14 +10,12 @@ pays for the maximum over the batch (BENCHMARKS.md). The scripted pusher on 16 e
 from __future__ import annotations
 
 import argparse
+import unittest.mock
 
 import jax
 import numpy as np
-from mujoco import mjx
-from mujoco.mjx._src import solver
 
-from benchmarks.common import parse_solver_variant, tests_module
-from envs.panda_push import PandaPush
+from benchmarks.common import env_with_solver, parse_solver_variant, tests_module
 
 
 def count_solver_iterations(batch: int, steps: int, variant: dict) -> np.ndarray:
@@ -31,30 +29,15 @@ def count_solver_iterations(batch: int, steps: int, variant: dict) -> np.ndarray
             jax.debug.callback(lambda n: counts.append(int(n)), out.solver_niter)
         return out
 
-    class Lax:  # jax.lax as mjx's solver module sees it, with the loop counted
-        def __getattr__(self, name):
-            return counted_while_loop if name == "while_loop" else getattr(jax.lax, name)
-
-    class Jax:
-        lax = Lax()
-
-        def __getattr__(self, name):
-            return getattr(jax, name)
-
-    env = PandaPush()
-    for option, value in variant.items():
-        setattr(env.mj_model.opt, option, value)
-    env.model = mjx.put_model(env.mj_model)
+    env = env_with_solver("panda-push", variant)
     policy = jax.jit(tests_module("panda_push_reference").scripted_action)
-    solver.jax = Jax()
-    try:
+    # MJX's solver looks jax.lax.while_loop up when traced: only this step's trace counts.
+    with unittest.mock.patch.object(jax.lax, "while_loop", counted_while_loop):
         step = jax.jit(jax.vmap(env.step))
         state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), batch))
         for _ in range(steps):
             state = step(state, policy(state.obs))
         jax.block_until_ready(state.obs)
-    finally:
-        solver.jax = jax
     # Under vmap the callback runs once per env, the batch's envs one after another.
     return np.array(counts).reshape(-1, batch)
 

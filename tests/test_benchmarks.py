@@ -13,8 +13,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from benchmarks.common import parse_solver_variant
-from benchmarks.env_step import with_solver
+from benchmarks.common import env_with_solver, parse_solver_variant
 from benchmarks.epoch_breakdown import SAMPLE_ALONE
 from benchmarks.epoch_breakdown import Args as BreakdownArgs
 from benchmarks.epoch_breakdown import main as epoch_breakdown
@@ -217,7 +216,7 @@ def test_a_benchmark_script_runs_as_the_docs_write_it():
 def test_a_solver_variant_reaches_the_model_the_env_steps():
     variant = parse_solver_variant("iterations=6,ls_iterations=5,tolerance=1e-6")
     assert variant == {"iterations": 6, "ls_iterations": 5, "tolerance": 1e-6}
-    opt = with_solver("reacher", variant).model.opt
+    opt = env_with_solver("reacher", variant).model.opt
     assert (int(opt.iterations), int(opt.ls_iterations)) == (6, 5)
     assert float(opt.tolerance) == pytest.approx(1e-6)
 
@@ -234,4 +233,4 @@ def test_a_bad_solver_variant_is_refused_with_its_text(text, message):
 
 def test_a_solver_variant_of_a_closed_form_env_is_refused():
     with pytest.raises(SystemExit, match="closed-form"):
-        with_solver("reacher-analytic", {"iterations": 1})
+        env_with_solver("reacher-analytic", {"iterations": 1})
