@@ -20,7 +20,6 @@ this script, not a dependency of the project; without it the script measures our
 from __future__ import annotations
 
 import dataclasses
-import importlib.metadata
 import json
 import subprocess
 import sys
@@ -32,7 +31,7 @@ import numpy as np
 import tyro
 
 from envs import make_env
-from mjxher.provenance import ROOT, provenance
+from mjxher.provenance import ROOT, provenance, versions
 
 ENVS = ("panda-reach", "panda-reach-analytic")
 # The six saturated actions of (a): +x, -x, +y, -y, +z, -z.
@@ -227,16 +226,6 @@ def panda_sources_clean() -> bool | None:
     return not out.stdout.strip()
 
 
-def versions() -> dict:
-    out = {"jax": jax.__version__}
-    for package in ("mujoco", "panda-gym", "pybullet", "gymnasium"):
-        try:
-            out[package] = importlib.metadata.version(package)
-        except importlib.metadata.PackageNotFoundError:
-            out[package] = None
-    return out
-
-
 def main(args: Args) -> None:
     if args.episodes < 1 or args.panda_gym_episodes < 1 or args.replay_episodes < 0:
         sys.exit("error: --episodes and --panda-gym-episodes must be at least 1")
@@ -249,7 +238,8 @@ def main(args: Args) -> None:
     meta = provenance()
     out_dir = args.out_dir or ROOT / "docs" / "results" / f"cpu-{meta['commit']}-panda-motion"
     result = {
-        "meta": {**meta, "versions": versions(), "panda_sources_clean": panda_sources_clean()},
+        "meta": {**meta, "versions": versions("panda-gym", "pybullet", "gymnasium"),
+                 "panda_sources_clean": panda_sources_clean()},
         "settings": {**dataclasses.asdict(args), "out_dir": str(out_dir),
                      "table_clearance_m": TABLE_CLEARANCE, "episode_length": EPISODE_LENGTH},
         "envs": {},

@@ -454,7 +454,7 @@ def main(args: Args, print_fn=print) -> int:
         policies.append(policy)
 
     from envs import make_env
-    from mjxher.provenance import provenance
+    from mjxher.provenance import provenance, versions
 
     env = make_env(args.ours_env, control="ee", threshold=policies[0].layout["threshold"])
     sim = PandaGym(policies[0].layout["threshold"])
@@ -469,10 +469,9 @@ def main(args: Args, print_fn=print) -> int:
             print_fn(table(rows[-1:]).splitlines()[-1])
     finally:
         sim.close()
-    versions = {name: importlib.metadata.version(name)
-                for name in ("jax", "mujoco", "gymnasium", "panda-gym", "pybullet")}  # fmt: skip
     root = Path(__file__).resolve().parents[1]
-    meta = {**provenance(), "versions": versions, "sources": sources(root),
+    meta = {**provenance(), "versions": versions("gymnasium", "panda-gym", "pybullet"),
+            "sources": sources(root),
             "settings": {**dataclasses.asdict(args), "policies": [str(p) for p in args.policies],
                          "out_dir": None, "table_clearance_m": TABLE_CLEARANCE}}  # fmt: skip
     matches = interface_matches(ours, theirs)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+import importlib.metadata
 import os
 import subprocess
 from pathlib import Path
@@ -36,6 +37,22 @@ def _git(root: Path, *args: str) -> str:
 RUNNING_COMMIT = commit()
 
 
+# The packages whose versions decide a figure: the physics, the env API, the learner.
+VERSIONED = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "numpy")
+
+
+def versions(*extra: str) -> dict[str, str]:
+    """The installed version of each package in VERSIONED and `extra` ("missing" where
+    one is not installed)."""
+    found = {}
+    for name in (*VERSIONED, *extra):
+        try:
+            found[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            found[name] = "missing"
+    return found
+
+
 def provenance() -> dict:
     device = jax.devices()[0]
     return {
@@ -43,6 +60,7 @@ def provenance() -> dict:
         "device": device.device_kind,
         "device_count": jax.device_count(),
         "jax": jax.__version__,
+        "versions": versions(),
         "commit": RUNNING_COMMIT,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
