@@ -13,10 +13,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
-from typing import Literal, get_args
+from typing import Annotated, Literal, get_args
 
 import flax.struct
 import jax.numpy as jnp
+import tyro
 
 from envs import ENV_NAMES, env_class, make_env
 from envs.base import CONTROLS, REWARD_TYPES, Control, RewardType
@@ -69,15 +70,20 @@ class TrainConfig:
     (gripper free, 4-D action: carry a cube to a goal on or above the table)."""
     reward: RewardType = _setting("sparse", TRACED)
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
-    threshold: float | None = _setting(None, TRACED)
-    """Success threshold delta in metres (default: the env's, 0.015 reacher, 0.05 panda)."""
+    threshold: Annotated[
+        float | None,
+        tyro.conf.arg(help_behavior_hint="(default: the env's: 0.015 reacher, 0.05 panda)"),
+    ] = _setting(None, TRACED)
+    """Success threshold delta in metres."""
     control: Control = _setting("ee", PROGRAM)
     """Panda control: ee (action x 0.05 m moves the end effector, IK on the device) or joints
     (action x 0.05 rad moves the joint targets). The Reacher's actions are always torques."""
     strategy: str = _setting("future", TRACED, static_in_insert_mode=True)
     """Goal strategy: none, final, kfinal, future, episode or random."""
     k: int = _setting(4, TRACED, static_in_insert_mode=True)
-    """Hindsight goals per real transition (relabel probability 1 - 1/(1+k) at sample time)."""
+    """Hindsight goals per real transition (final has one, whatever k).
+    With --relabel insert, k relabelled copies are stored with each;
+    with --relabel sample, a sampled transition is relabelled with probability 1 - 1/(1+k)."""
     relabel: RelabelMode = _setting("sample", PROGRAM)
     """When to relabel: when sampling (HER paper) or when storing k copies (the report)."""
     epochs: int = 40
@@ -111,8 +117,10 @@ class TrainConfig:
     """Entropy coefficient (the initial value when it is learned)."""
     learn_alpha: bool = False
     """Learn alpha towards the target entropy instead of keeping it fixed."""
-    target_entropy: float | None = None
-    """Target entropy for a learned alpha (default: -action size)."""
+    target_entropy: Annotated[
+        float | None, tyro.conf.arg(help_behavior_hint="(default: -action size)")
+    ] = None
+    """Target entropy for a learned alpha."""
     normalize_observations: bool = _setting(True, PROGRAM)
     """Normalise network inputs by running mean and std, clipped to +-5 (OpenAI HER's practice)."""
     seed: int = 0
