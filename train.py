@@ -10,9 +10,16 @@ every option.
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Annotated
 
+# MuJoCo picks its OpenGL backend when first imported (below, through mjxher): without a
+# display, `eval --video` renders off-screen through EGL unless MUJOCO_GL says otherwise.
+if sys.platform == "linux" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+# ruff: noqa: E402
 import tyro
 
 from mjxher import compile_cache

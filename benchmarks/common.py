@@ -8,6 +8,9 @@ import sys
 import time
 from pathlib import Path
 
+import envs  # noqa: F401  (first: it keeps MJX's "Failed to import warp" line quiet)
+
+# isort: split
 import jax
 import numpy as np
 from mujoco import mjx

@@ -16,6 +16,9 @@ import json
 import re
 from pathlib import Path
 
+import envs  # noqa: F401  (first: it keeps MJX's "Failed to import warp" line quiet)
+
+# isort: split
 import jax
 import mujoco
 import tyro

@@ -191,8 +191,9 @@ class ExportConfig:
 
     run_dir: Annotated[Path, tyro.conf.Positional, tyro.conf.arg(metavar="RUN_DIR")]
     """A run directory (config.json, checkpoints/) or a sweep directory (sweep.json)."""
-    out: Annotated[Path, tyro.conf.arg(aliases=("-o",))] = Path("policy.npz")
-    """The .npz file to write."""
+    out: Annotated[Path | None, tyro.conf.arg(aliases=("-o",))] = None
+    """The .npz file to write (default: policy-epochE.npz in RUN_DIR, policy-runI-epochE.npz
+    in a sweep directory)."""
     epoch: int | None = None
     """The checkpointed epoch to export (default: the last)."""
     run: int | None = None
@@ -206,11 +207,15 @@ def main(config: ExportConfig, print_fn=print) -> int:
     restored = restore_policy(run, config.epoch)
     policy = numpy_policy(run.config, restored.actor_params, restored.obs_stats,
                           restored.provenance())  # fmt: skip
-    config.out.parent.mkdir(parents=True, exist_ok=True)
-    policy.save(config.out)
+    out = config.out
+    if out is None:  # beside the checkpoints it came from, not in the working folder
+        run_part = "" if config.run is None else f"run{config.run}-"
+        out = Path(config.run_dir) / f"policy-{run_part}epoch{restored.epoch}.npz"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    policy.save(out)
     layout = policy.layout
     parts = ", ".join(f"{p['name']} {p['slice'][0]}:{p['slice'][1]}" for p in layout["observation"])
-    print_fn(f"wrote {config.out}: {run.label}, epoch {restored.epoch}, env {layout['env']}, "
+    print_fn(f"wrote {out}: {run.label}, epoch {restored.epoch}, env {layout['env']}, "
              f"threshold {layout['threshold']}")  # fmt: skip
     print_fn(f"  observation ({policy.observation_size}): {parts}")
     print_fn(f"  action ({policy.action_size}, in [-1, 1]): {layout['action']['meaning']}")

@@ -1,6 +1,7 @@
 """Videos of a policy: episodes stepped in our env, drawn by MuJoCo's own renderer.
 
-MuJoCo picks its OpenGL backend from MUJOCO_GL when it is first imported:
+MuJoCo picks its OpenGL backend from MUJOCO_GL when it is first imported (train.py sets
+egl where there is no display and MUJOCO_GL is unset):
 `MUJOCO_GL=egl` renders off-screen with a GPU's driver (libEGL from the NVIDIA
 driver) or, on a CPU, with Mesa's software EGL (Debian: libegl1 and libegl-mesa0);
 `MUJOCO_GL=osmesa` uses Mesa's OSMesa (Debian: libosmesa6). Files are written with
@@ -54,9 +55,9 @@ def _check_opengl() -> None:
     except Exception as error:  # noqa: BLE001  (each backend fails in its own way)
         backend = os.environ.get("MUJOCO_GL") or "glfw, which needs a display"
         raise ConfigError(
-            f"MuJoCo cannot render (MUJOCO_GL: {backend}; {type(error).__name__}). Without a "
-            "display set MUJOCO_GL=egl (a GPU driver, or Debian's libegl1 and libegl-mesa0 on "
-            "a CPU) or MUJOCO_GL=osmesa (Debian's libosmesa6)"
+            f"MuJoCo cannot render (MUJOCO_GL: {backend}; {type(error).__name__}). MUJOCO_GL=egl "
+            "needs a GPU driver, or Debian's libegl1 and libegl-mesa0 on a CPU; "
+            "MUJOCO_GL=osmesa needs Debian's libosmesa6"
         ) from None
 
 

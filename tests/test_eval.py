@@ -52,10 +52,12 @@ def sweep_dir(tmp_path_factory) -> Path:
     return out / "sw"
 
 
-def run_cli(*args, **env):
+def run_cli(*args, unset=(), **env):
+    """train.py ARGS in a subprocess, with `env` added to the environment and `unset` taken out."""
+    env = {**{k: v for k, v in os.environ.items() if k not in unset}, **env}
     return subprocess.run(
         [sys.executable, "train.py", *map(str, args)], cwd=ROOT, capture_output=True,
-        text=True, timeout=600, env={**os.environ, **env},
+        text=True, timeout=600, env=env,
     )  # fmt: skip
 
 
@@ -99,6 +101,16 @@ def test_export_writes_the_checkpoints_policy(run_dir, tmp_path):
     obs = np.random.default_rng(0).normal(0, 0.5, (4096, 10)).astype(np.float32)
     act = jax.jit(lambda o: Trainer(TINY).sac.act(restored.sac_state(), o, None))
     np.testing.assert_allclose(numpy_policy(obs), np.asarray(act(obs)), atol=1e-5)
+
+
+def test_export_without_out_writes_into_the_run_folder(run_dir, sweep_dir):
+    """Not into the working folder: beside the checkpoints, named by run and epoch."""
+    lines = []
+    assert export_main(ExportConfig(run_dir, epoch=1), print_fn=lines.append) == 0
+    assert lines[0].startswith(f"wrote {run_dir / 'policy-epoch1.npz'}: ")
+    assert NumpyPolicy.load(run_dir / "policy-epoch1.npz").layout["provenance"]["epoch"] == 1
+    assert export_main(ExportConfig(sweep_dir, run=1), print_fn=lambda *_: None) == 0
+    assert NumpyPolicy.load(sweep_dir / "policy-run1-epoch1.npz").layout["threshold"] == 1.5
 
 
 def test_sweep_eval_every_run_into_a_csv_or_one_run(sweep_dir):
@@ -161,13 +173,15 @@ def test_the_command_line_prints_nothing_but_the_error(run_dir):
 
 
 def test_video_renders_the_episodes(run_dir, tmp_path):
-    """A GIF through MuJoCo's renderer (EGL; Mesa's software EGL on a CPU)."""
+    """A GIF through MuJoCo's renderer, on a machine without a display and MUJOCO_GL unset:
+    train.py picks EGL itself (Mesa's software EGL on a CPU)."""
     pytest.importorskip("imageio")
     import imageio.v3 as iio
 
     out = tmp_path / "tiny.gif"
+    headless = ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL")
     done = run_cli("eval", run_dir, "--episodes", "16", "--video", out, "--video-episodes", "2",
-                   "--video-size", "64", "48", MUJOCO_GL="egl")  # fmt: skip
+                   "--video-size", "64", "48", unset=headless)  # fmt: skip
     if done.returncode == 2 and "cannot render" in done.stderr:
         pytest.skip(done.stderr.strip())
     assert done.returncode == 0, done.stderr

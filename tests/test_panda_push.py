@@ -117,21 +117,30 @@ def pushing_episodes(scripted, n):
 
 
 def test_c_mujoco_replays_mjx_episodes(env, scripted):
-    """MJX's actions of two long pushes, replayed with C MuJoCo stepping the physics.
+    """MJX's actions of the 16 longest pushes, replayed with C MuJoCo stepping the physics:
+    the two agree until the cube's contacts part them, then the cube's paths diverge.
 
-    Measured: the arm follows to 0.1 and 1.1 mm; the cube, kicked at each tap, ends
-    1.9 and 4.5 cm apart: small differences of one step grow (the one-step tests)."""
+    Pushing a cube with taps is chaotic: a float32 difference of one step (the one-step
+    tests) grows at each tap, and where the cube then meets the fingers again the arm is
+    pushed off its path too. Which episodes part, and how far, changes with XLA's CPU
+    instruction set (docs/VERSIONS.md): ends of the arm's gap over a whole episode of up to
+    3.3 cm and of the cube's of up to 20 cm have been measured, so the whole episode is
+    not compared. Until the cube's gap first exceeds 5 mm the arm's stays below 1.1 mm
+    (measured, AVX-512 and AVX2), and that point comes only after the cube was moved."""
     obs0, obs, actions = scripted
-    for i in pushing_episodes(scripted, 2):
+    for i in pushing_episodes(scripted, 16):
         qpos = np.concatenate([NEUTRAL, obs0[i, OBJECT], [1.0, 0, 0, 0]])
         c = c_episode(env, qpos, obs0[i, 18:21], actions[i])[1:]
         ee = np.abs(c[:, EE] - obs[i, :, EE]).max(-1)
         cube = np.abs(c[:, OBJECT] - obs[i, :, OBJECT]).max(-1)
+        moved = np.linalg.norm(obs[i, :, OBJECT] - obs0[i, OBJECT], axis=-1) > 1e-3
+        parted = int(np.argmax(cube > 5e-3)) if np.any(cube > 5e-3) else len(cube)
         print(
-            f"episode {i}: |C - MJX| ee max {ee.max():.2e} m, cube max {cube.max():.2e} m, "
-            f"at the end {cube[-1]:.2e} m"
+            f"episode {i}: cube moved from step {np.argmax(moved)}, C and MJX 5 mm apart from "
+            f"step {parted}; ee gap {ee[:parted].max():.2e} m before, {ee.max():.2e} m overall"
         )
-        assert ee.max() < 5e-3 and cube[-1] < 0.2
+        assert np.argmax(moved) < parted  # at rest, the cube stays where MJX has it
+        assert ee[:parted].max() < 2e-3
 
 
 @pytest.fixture(scope="module")
