@@ -25,6 +25,15 @@ export PYTHONUNBUFFERED=1
 # The benchmark scripts import `benchmarks.common`: the repo root on the path.
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 
+# The physics CI tests: the GPU machine's wheels come from
+#   MUJOCO_VERSION=$(sed -n 's/^mujoco==//p' constraints.txt) bash ../shared/tools/gpu_wheels.sh
+# (its jax is the machine's own). Each step's versions go to OUT_DIR/versions.json.
+pinned=$(sed -n 's/^mujoco==//p' constraints.txt)
+python -c "from mjxher.provenance import versions; import json; print(json.dumps(versions()))" \
+  >"$out/versions.json" || exit 1
+grep -q "\"mujoco-mjx\": \"$pinned\"" "$out/versions.json" \
+  || { echo "mujoco-mjx is not constraints.txt's $pinned: $(cat "$out/versions.json")" >&2; exit 1; }
+
 run() {  # run NAME LIMIT COMMAND...: the command's output in OUT_DIR/NAME.log
   local name=$1 limit=$2
   shift 2
