@@ -104,16 +104,25 @@ def ablation(rows: list[dict], versus: str, label_by: tuple[str, ...], epoch: in
     return points, epoch
 
 
+def seeds_label(counts: str) -> str:
+    """The legend's count: 1 seed, 5 seeds, 4/5 seeds (values of a setup's seed counts)."""
+    return f"{counts} seed" if counts == "1" else f"{counts} seeds"
+
+
 def draw_curves(axes, grouped: dict[str, dict[str, list[dict]]]) -> None:
     """Success rate and return per epoch, one line and band per setup."""
+    from matplotlib.ticker import MaxNLocator
+
     panels = (("eval_success_rate", "success rate", 100.0), ("eval_return", "average return", 1))
     for label, runs in grouped.items():
         for axis, (column, _, scale) in zip(axes, panels, strict=True):
             epochs, mean, low, high = band(runs, column)
-            (line,) = axis.plot(epochs, mean * scale, label=f"{label} ({len(runs)} seeds)")
+            legend = f"{label} ({seeds_label(str(len(runs)))})"
+            (line,) = axis.plot(epochs, mean * scale, label=legend)
             axis.fill_between(epochs, low * scale, high * scale, alpha=0.2, color=line.get_color())
     for axis, (_, name, scale) in zip(axes, panels, strict=True):
         axis.set_xlabel("epoch")
+        axis.xaxis.set_major_locator(MaxNLocator(integer=True))  # no epoch 2.5
         axis.set_ylabel(name + (" (%)" if scale == 100.0 else ""))
         axis.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -136,7 +145,7 @@ def draw_ablation(axes, points: dict[str, dict], epoch: int, versus: str) -> Non
             x, per_value, style = [0, len(values) - 1], per_value * 2, {"linestyle": "--"}
         for panel, axis in enumerate(axes):
             mean = [runs[:, panel].mean() for runs in per_value]
-            (line,) = axis.plot(x, mean, **style, label=f"{label} ({seeds} seeds)")
+            (line,) = axis.plot(x, mean, **style, label=f"{label} ({seeds_label(seeds)})")
             low, high = ([f(runs[:, panel]) for runs in per_value] for f in (np.min, np.max))
             axis.fill_between(x, low, high, alpha=0.2, color=line.get_color())
     for axis, name in zip(axes, panels, strict=True):

@@ -123,10 +123,10 @@ def test_c_mujoco_replays_mjx_episodes(env, scripted):
     Pushing a cube with taps is chaotic: a float32 difference of one step (the one-step
     tests) grows at each tap, and where the cube then meets the fingers again the arm is
     pushed off its path too. Which episodes part, and how far, changes with XLA's CPU
-    instruction set (docs/VERSIONS.md): ends of the arm's gap over a whole episode of up to
-    3.3 cm and of the cube's of up to 20 cm have been measured, so the whole episode is
-    not compared. Until the cube's gap first exceeds 5 mm the arm's stays below 1.1 mm
-    (measured, AVX-512 and AVX2), and that point comes only after the cube was moved."""
+    instruction set (docs/VERSIONS.md): over whole episodes the arm's gap has reached 7.1 cm
+    and the cube's end gap 20 cm, so the whole episode is not compared. Until the cube's gap
+    first exceeds 5 mm the arm's stays below 1.2 mm (measured with AVX-512 and with AVX2),
+    and that point comes only after the cube was moved."""
     obs0, obs, actions = scripted
     for i in pushing_episodes(scripted, 16):
         qpos = np.concatenate([NEUTRAL, obs0[i, OBJECT], [1.0, 0, 0, 0]])

@@ -11,7 +11,15 @@ import pytest
 
 from mjxher.config import ConfigError
 from mjxher.logger import MetricsWriter
-from mjxher.plot import PlotConfig, ablation, draw_ablation, plot, read_epochs, setups
+from mjxher.plot import (
+    PlotConfig,
+    ablation,
+    draw_ablation,
+    draw_curves,
+    plot,
+    read_epochs,
+    setups,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "docs" / "results" / "h100-b61277a" / "panda-analytic"  # a real 40-epoch sweep
@@ -41,6 +49,22 @@ def test_plot_writes_a_png_of_sweeps_and_runs_together(tmp_path):
     out = plot(PlotConfig(dirs=(SWEEP, run), out=tmp_path / "fig.png"))
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_one_run_curve_says_1_seed_on_whole_epochs(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run = _run_folder(tmp_path / "run", "kfinal", [0.2, 0.6, 0.9])
+    _, axes = plt.subplots(1, 2)
+    draw_curves(axes, setups(read_epochs(run), ()))
+    assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["all runs (1 seed)"]
+    for axis in axes:
+        ticks = [t for t in axis.get_xticks() if 1 <= t <= 3]
+        assert ticks == [1.0, 2.0, 3.0]  # no 1.5, 2.5
+    plt.close("all")
 
 
 def test_a_folder_without_results_gets_one_error_line(tmp_path):
