@@ -1,5 +1,8 @@
 """Shared fixtures: the envs are built once per session (MJX model upload is not free)."""
 
+import os
+import time
+
 import pytest
 
 import mjxher  # noqa: F401  (sets the XLA CPU flags before jax starts)
@@ -16,8 +19,6 @@ def compilation_cache(tmp_path_factory):
     """A persistent XLA cache for the run, shared by the xdist workers: identical programs
     (a resumed run, a sweep row's single-run twin) compile once. MJX programs take a
     minute on 2 cores."""
-    import os
-
     import jax
 
     root = tmp_path_factory.getbasetemp()
@@ -55,3 +56,23 @@ SLOWEST_FIRST = (
 def pytest_collection_modifyitems(items):
     rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: order kept within
+
+
+# Progress while XLA compiles: -q prints one dot per finished test, and a file's first test
+# can compile for minutes on 2 cores, so the terminal says when each test file starts.
+_progress = {"started": set(), "config": None, "t0": 0.0}
+
+
+def pytest_configure(config):
+    _progress["config"] = config
+    _progress["t0"] = time.monotonic()
+
+
+def pytest_runtest_logstart(nodeid, location):
+    path = nodeid.split("::")[0]
+    reporter = _progress["config"].pluginmanager.get_plugin("terminalreporter")
+    if path in _progress["started"] or reporter is None or os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    _progress["started"].add(path)
+    minutes = (time.monotonic() - _progress["t0"]) / 60
+    reporter.write_line(f"[{minutes:4.1f} min] {path} started")
