@@ -2,8 +2,8 @@
 
 Layout: `<directory>/<epoch>/` is orbax's save of the state (its `default/` item is a
 `StandardSave`, which readers such as `train.py eval` restore with orbax directly),
-and `<epoch>/fingerprint.json` holds two checksums of every leaf, written once orbax
-has committed the epoch. Orbax reads some damaged files without complaint (zeroed
+and `<epoch>/fingerprint.json` holds two checksums of every leaf, with the leaf's name,
+written once orbax has committed the epoch. Orbax reads some damaged files without complaint (zeroed
 bytes inside a data file restore as wrong numbers), so a restore recomputes the
 checksums and refuses a state that differs from the one saved. The newest epochs are
 kept (`max_to_keep`), so a damaged newest one falls back to the one before.
@@ -109,6 +109,40 @@ def fingerprint(state) -> list[list[int]]:
     return np.asarray(sums).tolist()
 
 
+def leaf_names(tree) -> list[str]:
+    """Each leaf's path of field and key names, `sac/actor_params/params/Dense_0/kernel`:
+    the same for the state and for orbax's partial restore of part of it (nested dicts)."""
+
+    def name(entry) -> str:
+        for field in ("name", "key", "idx"):
+            if hasattr(entry, field):
+                return str(getattr(entry, field))
+        return str(entry)
+
+    paths = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return ["/".join(name(entry) for entry in path) for path, _ in paths]
+
+
+def check_part(path: Path, part) -> None:
+    """Refuse (`RunError`) a part of a saved state, restored on its own (`part`: nested
+    dicts of some of its leaves), whose checksums differ from the ones saved at `path`,
+    a checkpoint's epoch folder. Checkpoints saved without leaf names are not checked."""
+    try:
+        saved = json.loads((path / FINGERPRINT).read_text())
+    except FileNotFoundError:
+        return
+    except (OSError, ValueError) as error:
+        raise RunError(f"{path / FINGERPRINT} cannot be read: {short_cause(error)}") from None
+    if not isinstance(saved, dict) or "leaves" not in saved:
+        return
+    by_name = dict(zip(saved["leaves"], saved["checksums"], strict=True))
+    names = leaf_names(part)
+    if any(name not in by_name for name in names) or fingerprint(part) != [
+        by_name[name] for name in names
+    ]:
+        raise RunError(f"{path} differs from what was saved (its checksums do not match)")
+
+
 def short_cause(error: BaseException) -> str:
     """The cause of an orbax or file-system error in a few words: the OS's message where
     there is one, else the error's first line without TensorStore's spec dump."""
@@ -147,7 +181,7 @@ class Checkpointer:
         self.max_to_keep = max_to_keep
         self.enabled = enabled
         self._writer = None
-        self._pending: tuple[int, list] | None = None
+        self._pending: tuple[int, dict] | None = None
 
     # Reading.
 
@@ -250,7 +284,7 @@ class Checkpointer:
             return
         self.wait()
         _drop_closed_loop_reports()
-        checksums = fingerprint(state)
+        checksums = {"checksums": fingerprint(state), "leaves": leaf_names(state)}
         try:
             with quiet_orbax():
                 self._manager().save(step, args=ocp.args.StandardSave(state))
@@ -275,7 +309,7 @@ class Checkpointer:
         if not saved:
             raise self._failed(step, RuntimeError("orbax did not write it"))
         try:
-            write_json(self.directory / str(step) / FINGERPRINT, {"checksums": checksums})
+            write_json(self.directory / str(step) / FINGERPRINT, checksums)
         except OSError as error:
             raise self._failed(step, error) from None
         return step

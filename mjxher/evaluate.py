@@ -14,6 +14,7 @@ import csv
 import dataclasses
 import json
 import logging
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -179,18 +180,33 @@ def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
     if not epochs:
         raise ConfigError(f"{run.label} has no checkpoint (nothing under {run.checkpoints}); "
                           "train it with checkpoints on")  # fmt: skip
-    if epoch is None:
-        epoch = epochs[-1]
-    elif epoch not in epochs:
+    if epoch is not None and epoch not in epochs:
         raise ConfigError(f"--epoch {epoch}: {run.label} has checkpoints of epochs "
                           f"{', '.join(map(str, epochs))}")  # fmt: skip
-    with _quiet_orbax():
-        return _restore(run, epoch)
+    if epoch is not None:
+        with _quiet_orbax():
+            return _restore(run, epoch)
+    # The last epoch by default: a damaged one gives way to the newest intact one, as a
+    # resume does, and says so.
+    for newer in reversed(epochs):
+        try:
+            with _quiet_orbax():
+                restored = _restore(run, newer)
+        except ConfigError as error:
+            if newer == epochs[0]:
+                raise
+            print(f"note: {error}; using an older epoch", file=sys.stderr)
+            continue
+        return restored
+    raise AssertionError("unreachable: epochs is not empty")
 
 
 def _restore(run: Run, epoch: int) -> RestoredPolicy:
     """Only the actor and the normaliser: the buffer and optimizers stay on disk."""
     import orbax.checkpoint as ocp
+
+    from mjxher.checkpoint import check_part
+    from mjxher.rundir import RunError
 
     manager = ocp.CheckpointManager(
         run.checkpoints.absolute(),
@@ -211,6 +227,10 @@ def _restore(run: Run, epoch: int) -> RestoredPolicy:
         raise ConfigError(f"{run.checkpoints / str(epoch)} cannot be read: {cause}") from None
     finally:
         manager.close()
+    try:  # orbax reads some damaged files without complaint: the saved checksums decide
+        check_part(run.checkpoints / str(epoch), restored)
+    except RunError as error:
+        raise ConfigError(str(error)) from None
     actor, stats = _at(restored, ACTOR), _at(restored, NORMALIZER)
     if run.position is not None:  # a sweep program's state, stacked over its runs
         actor, stats = jax.tree.map(lambda x: x[run.position], (actor, stats))

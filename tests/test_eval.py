@@ -8,6 +8,7 @@ import csv
 import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -111,6 +112,29 @@ def test_export_without_out_writes_into_the_run_folder(run_dir, sweep_dir):
     assert NumpyPolicy.load(run_dir / "policy-epoch1.npz").layout["provenance"]["epoch"] == 1
     assert export_main(ExportConfig(sweep_dir, run=1), print_fn=lambda *_: None) == 0
     assert NumpyPolicy.load(sweep_dir / "policy-run1-epoch1.npz").layout["threshold"] == 1.5
+
+
+def test_a_damaged_checkpoint_is_never_used(run_dir, tmp_path):
+    """The last epoch by default gives way to the newest intact one, saying so; a chosen
+    damaged epoch is one error line. Nothing is computed from the damaged weights.
+
+    The damage: epoch 2's orbax files replaced by epoch 1's, which orbax reads without
+    complaint, as bytes zeroed inside a data file can be (only the checksums tell)."""
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    shutil.rmtree(copy / "checkpoints" / "2" / "default")
+    shutil.copytree(copy / "checkpoints" / "1" / "default", copy / "checkpoints" / "2" / "default")
+    done = run_cli("export", copy)
+    assert done.returncode == 0, done.stderr
+    assert "checkpoints/2" in done.stderr and "using an older epoch" in done.stderr
+    assert NumpyPolicy.load(copy / "policy-epoch1.npz").layout["provenance"]["epoch"] == 1
+    assert not (copy / "policy-epoch2.npz").exists()
+    done = run_cli("eval", copy, "--episodes", "8")
+    assert done.returncode == 0 and "epoch 1: success" in done.stdout
+    for command in (("eval", copy, "--epoch", "2"), ("export", copy, "--epoch", "2")):
+        done = run_cli(*command)
+        (line,) = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and line.startswith("error: ") and "checkpoints/2" in line
 
 
 def test_sweep_eval_every_run_into_a_csv_or_one_run(sweep_dir):
