@@ -57,10 +57,9 @@ class Run:
 
 
 def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        raise ConfigError(f"cannot read {path}: {error}") from None
+    from mjxher.rundir import read_json
+
+    return read_json(path, hint="")
 
 
 def sweep_runs(sweep_dir: Path) -> list[Run]:

@@ -5,7 +5,6 @@ one epoch against one setting (`--versus k`)."""
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +12,7 @@ import tyro
 
 from mjxher.config import ConfigError
 from mjxher.grid import STATIC, TRACED, parse_grid
+from mjxher.rundir import read_json
 from mjxher.sweep_tables import read_rows
 
 SETTINGS = (*TRACED, *STATIC)
@@ -47,7 +47,7 @@ def read_epochs(folder: Path) -> list[dict]:
             {**row, "run": f"{folder}:{row['run']}"} for row in read_rows(folder / "results.csv")
         ]
     if (folder / "metrics.csv").exists() and (folder / "config.json").exists():
-        settings = json.loads((folder / "config.json").read_text())
+        settings = read_json(folder / "config.json", hint="")
         rows = read_rows(folder / "metrics.csv")
         return [{**{n: settings.get(n) for n in SETTINGS}, "seed": settings.get("seed"),
                  **row, "run": str(folder)} for row in rows]  # fmt: skip

@@ -41,12 +41,28 @@ def check_name(name: str, flag: str) -> str:
             f"{flag} {name!r} must be a plain directory name inside --out-dir "
             "(no '/', not '.' or '..')"
         )
+    try:  # bytes that are not UTF-8 arrive as surrogates: orbax cannot write such a path
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        raise ConfigError(f"{flag} {name!r} is not valid UTF-8; choose another name") from None
+    if len(name.encode("utf-8")) > NAME_MAX:
+        raise ConfigError(f"{flag} is {len(name.encode('utf-8'))} bytes long; a directory name "
+                          f"may have at most {NAME_MAX}")  # fmt: skip
     return name
+
+
+NAME_MAX = 255  # bytes in one directory name (Linux, macOS)
+# A run's directory holds config.json, a sweep's sweep.json: each refuses the other's.
+OTHER_KIND = {"--run-name": ("sweep.json", "a sweep"), "--name": ("config.json", "a single run")}
 
 
 def open_directory(directory: Path, flag: str) -> DirectoryLock:
     """Create `directory` (and its parents) and take its lock; a `ConfigError` when it
-    cannot be created or written, or when another process holds it."""
+    cannot be created or written, when another process holds it, or when it is the other
+    kind's directory (a sweep's for a run, a run's for a sweep)."""
+    marker, kind = OTHER_KIND.get(flag, (None, None))
+    if marker and (directory / marker).exists():
+        raise ConfigError(f"{directory} holds {kind} ({marker}); choose another {flag}")
     try:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -113,17 +129,41 @@ def refuse_changed_settings(
         )
 
 
-def read_json(path: Path) -> dict | None:
-    """The JSON object in `path`, None when there is no such file; a `ConfigError` when
-    it cannot be read."""
+# What a run's or a sweep's settings file holds at least (every version wrote these).
+REQUIRED_KEYS = {"config.json": ("env", "seed"), "sweep.json": ("base", "runs")}
+
+
+def read_json(path: Path, hint: str = "; delete its directory to start over") -> dict | None:
+    """The JSON object in `path`, None when there is no such file; a `ConfigError` ending
+    in `hint` when it cannot be read, or is not the settings object its name promises."""
     if not path.exists():
         return None
     try:
-        return json.loads(path.read_text())
+        value = json.loads(path.read_text())
     except (OSError, ValueError) as error:
-        raise ConfigError(
-            f"cannot read {path} ({error}); delete its directory to start over"
-        ) from None
+        raise ConfigError(f"cannot read {path} ({error}){hint}") from None
+    wrong = _not_settings(path.name, value)
+    if wrong:
+        raise ConfigError(f"{path} is not mjxher's {path.name}: it {wrong}{hint}")
+    return value
+
+
+def _not_settings(name: str, value) -> str | None:
+    """What is wrong with `value` as the content of a file called `name`, if anything."""
+    if not isinstance(value, dict):
+        return f"holds a JSON {type(value).__name__}, not an object"
+    missing = [key for key in REQUIRED_KEYS.get(name, ()) if key not in value]
+    if missing:
+        return f"lacks {', '.join(missing)}"
+    if name == "sweep.json":
+        runs = value["runs"]
+        if (
+            not isinstance(value["base"], dict)
+            or not isinstance(runs, list)
+            or not all(isinstance(run, dict) for run in runs)
+        ):
+            return "has a malformed base or runs"
+    return None
 
 
 def resume_command(argv: list[str], flag: str, directory: str) -> str:

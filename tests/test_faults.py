@@ -73,6 +73,46 @@ def test_names_that_leave_the_out_dir_are_refused(flag, name, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # nothing made, in or beside it
 
 
+@pytest.mark.parametrize("flag", ["--run-name", "sweep --name"])
+@pytest.mark.parametrize(
+    "name, message",
+    [("x" * 300, "is 300 bytes long; a directory name may have at most 255"),
+     (b"caf\xe9".decode("utf-8", "surrogateescape"), "is not valid UTF-8")],
+)  # fmt: skip
+def test_names_no_directory_can_have_are_refused_by_their_flag(flag, name, message, tmp_path):
+    command, _, option = flag.rpartition(" ")
+    code, _, err = cli(command or "quick", *TINY_FLAGS, "--out-dir", tmp_path, option, name)
+    line = one_error_line(err)
+    assert code == 2 and line.startswith(f"error: {option} ") and message in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_run_and_a_sweep_refuse_each_others_directory(finished, tmp_path):
+    (tmp_path / "sw").mkdir()
+    (tmp_path / "sw" / "sweep.json").write_text('{"base": {}, "runs": []}')
+    code, _, err = cli("report", *TINY_FLAGS, "--out-dir", tmp_path, "--run-name", "sw")
+    assert code == 2 and "holds a sweep (sweep.json); choose another --run-name" in one_error_line(
+        err
+    )
+    copy_of(finished, tmp_path)
+    code, _, err = cli("sweep", *TINY_FLAGS, "--out-dir", tmp_path, "--name", "copy")
+    assert (
+        code == 2
+        and "holds a single run (config.json); choose another --name" in one_error_line(err)
+    )
+
+
+@pytest.mark.parametrize("content", ["[]", "{}", '"text"', '{"env": "reacher"}'])
+def test_a_settings_file_that_is_not_mjxhers_is_one_error_line(finished, tmp_path, content):
+    copy_of(finished, tmp_path)
+    (tmp_path / "copy" / "config.json").write_text(content)
+    for command in (["quick", *TINY_FLAGS, "--out-dir", tmp_path, "--run-name", "copy"],
+                    ["eval", tmp_path / "copy"], ["export", tmp_path / "copy"]):  # fmt: skip
+        code, _, err = cli(*command)
+        line = one_error_line(err)
+        assert code == 2 and "config.json is not mjxher's config.json: it " in line, line
+
+
 @pytest.mark.parametrize("command", ["quick", "sweep"])
 def test_an_out_dir_that_cannot_be_made_or_written_is_refused(command, tmp_path):
     file = tmp_path / "file"

@@ -27,7 +27,9 @@ SWEEP = ROOT / "docs" / "results" / "h100-b61277a" / "panda-analytic"  # a real 
 
 def _run_folder(path: Path, strategy: str, successes: list[float]) -> Path:
     path.mkdir()
-    (path / "config.json").write_text(json.dumps({"strategy": strategy, "seed": 0, "k": 4}))
+    (path / "config.json").write_text(
+        json.dumps({"env": "reacher", "strategy": strategy, "seed": 0, "k": 4})
+    )
     writer = MetricsWriter(path, tensorboard=False)
     for epoch, success in enumerate(successes, 1):
         writer.write(
