@@ -211,8 +211,13 @@ def main(config: ExportConfig, print_fn=print) -> int:
     if out is None:  # beside the checkpoints it came from, not in the working folder
         run_part = "" if config.run is None else f"run{config.run}-"
         out = Path(config.run_dir) / f"policy-{run_part}epoch{restored.epoch}.npz"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    policy.save(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        policy.save(out)
+    except OSError as error:
+        raise ConfigError(
+            f"cannot write {out}: {error.strerror or error}; choose another --out"
+        ) from None
     layout = policy.layout
     parts = ", ".join(f"{p['name']} {p['slice'][0]}:{p['slice'][1]}" for p in layout["observation"])
     print_fn(f"wrote {out}: {run.label}, epoch {restored.epoch}, env {layout['env']}, "

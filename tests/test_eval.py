@@ -137,6 +137,17 @@ def test_a_damaged_checkpoint_is_never_used(run_dir, tmp_path):
         assert done.returncode == 2 and line.startswith("error: ") and "checkpoints/2" in line
 
 
+def test_export_to_a_path_that_cannot_be_written_is_one_error_line(run_dir, tmp_path):
+    (tmp_path / "file").write_text("")
+    out = tmp_path / "file" / "policy.npz"
+    done = run_cli("export", run_dir, "--out", out)
+    (line,) = done.stderr.strip().splitlines()
+    assert done.returncode == 2
+    assert line.startswith(f"error: cannot write {out}: ") and line.endswith(
+        "; choose another --out"
+    )
+
+
 def test_sweep_eval_every_run_into_a_csv_or_one_run(sweep_dir):
     lines = []
     assert eval_main(EvalConfig(sweep_dir, episodes=16), print_fn=lines.append) == 0
