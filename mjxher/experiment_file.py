@@ -10,6 +10,8 @@ stem, so that rerunning the command resumes the same sweep.
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import tomllib
 from pathlib import Path
 
@@ -39,10 +41,33 @@ def file_options(path: Path) -> list[str]:
     if not isinstance(run, dict):
         raise ConfigError(f"experiment file {path}: run must be a table, [run]")
     table.setdefault("name", path.stem)
+    _check_keys(path, table, _sweep_options(), "")
+    _check_keys(path, run, _run_options(), "[run] ")
     args = []
     for name, value in [*table.items(), *run.items()]:
         args += _option(name, value)
     return args
+
+
+def _sweep_options() -> set[str]:
+    from mjxher.grid import SweepConfig
+
+    return {field.name for field in dataclasses.fields(SweepConfig) if field.name != "base"}
+
+
+def _run_options() -> set[str]:
+    from mjxher.config import TrainConfig
+
+    return {field.name for field in dataclasses.fields(TrainConfig)}
+
+
+def _check_keys(path: Path, table: dict, known: set[str], where: str) -> None:
+    """An unknown key is named with the file, not as the flag it would have become."""
+    for key in table:
+        if key.replace("-", "_") not in known:
+            close = difflib.get_close_matches(key.replace("-", "_"), sorted(known), n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise ConfigError(f"experiment file {path}: {where}key {key!r} is not an option{hint}")
 
 
 def expand_experiment_files(argv: list[str]) -> list[str]:
