@@ -26,23 +26,13 @@ import tyro
 from mjxher import normalizer
 from mjxher.config import ConfigError, TrainConfig
 from mjxher.grid import group_runs
+from mjxher.rundir import config_from_json
 
 if TYPE_CHECKING:
     from mjxher.sac import SACState
 
 # The parts of a saved TrainState that a policy needs, as paths of dict keys.
 ACTOR, NORMALIZER = ("sac", "actor_params"), ("sac", "normalizer")
-
-
-def config_from_json(saved: dict) -> TrainConfig:
-    """The TrainConfig that `mjxher.run.config_to_json` wrote (unknown keys are ignored)."""
-    fields = {field.name for field in dataclasses.fields(TrainConfig)}
-    settings = {name: value for name, value in saved.items() if name in fields}
-    if "out_dir" in settings:
-        settings["out_dir"] = Path(settings["out_dir"])
-    if "hidden_sizes" in settings:
-        settings["hidden_sizes"] = tuple(settings["hidden_sizes"])
-    return TrainConfig(**settings)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -269,7 +259,7 @@ def evaluate(policy: RestoredPolicy, episodes: int = 500, seed: int = 0) -> dict
 
 def trained_success(run: Run, epoch: int) -> float | None:
     """The success rate that training's own evaluation measured after `epoch`, if logged."""
-    from mjxher.run import read_history
+    from mjxher.rundir import read_history
     from mjxher.sweep_tables import read_rows
 
     if run.index is None:

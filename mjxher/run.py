@@ -29,32 +29,22 @@ from mjxher.rundir import (
     check_name,
     config_to_json,
     open_directory,
+    read_history,
     read_json,
     refuse_changed_settings,
     settings_differences,
+    summarize,
     write_json,
 )
 from mjxher.signals import DEFER, NOW, StopSignals
 from mjxher.trainer import Trainer, distinct_buffers
 
-__all__ = ["config_to_json", "read_history", "summarize", "train"]
+__all__ = ["train"]
 
 
 def default_run_name(config: TrainConfig) -> str:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return f"{config.env}-{config.strategy}-k{config.k}-seed{config.seed}-{stamp}"
-
-
-def summarize(history: list[dict], target: float = 0.9) -> dict:
-    """Final and best success, and the first epoch (1-based) reaching `target`."""
-    success = [row["eval_success_rate"] for row in history]
-    reached = [row["epoch"] for row in history if row["eval_success_rate"] >= target]
-    return {
-        "epochs_done": len(history),
-        "final_success_rate": success[-1] if success else None,
-        "best_success_rate": max(success) if success else None,
-        f"first_epoch_success_{int(target * 100)}": reached[0] if reached else None,
-    }
 
 
 # Compiled programs of this process, by the settings that shape them: a run that a
@@ -219,18 +209,3 @@ def progress_line(row: dict, epochs: int) -> str:
         f"  alpha {row['entropy_coefficient']:.3f}  {row['epoch_seconds']:6.1f} s"
         f"  {row['env_steps_per_s']:,.0f} steps/s"
     )
-
-
-def read_history(run_dir: Path) -> list[dict]:
-    """A run's rows of metrics.jsonl, one per finished epoch (a last line cut short by a
-    killed process is not one)."""
-    path = run_dir / "metrics.jsonl"
-    if not path.exists():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except ValueError:
-            break
-    return rows

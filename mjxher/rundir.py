@@ -97,6 +97,44 @@ def config_to_json(config) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(config), default=str))
 
 
+def config_from_json(saved: dict) -> TrainConfig:
+    """The TrainConfig that `config_to_json` wrote (unknown keys are ignored)."""
+    fields = {field.name for field in dataclasses.fields(TrainConfig)}
+    settings = {name: value for name, value in saved.items() if name in fields}
+    if "out_dir" in settings:
+        settings["out_dir"] = Path(settings["out_dir"])
+    if "hidden_sizes" in settings:
+        settings["hidden_sizes"] = tuple(settings["hidden_sizes"])
+    return TrainConfig(**settings)
+
+
+def summarize(history: list[dict], target: float = 0.9) -> dict:
+    """Final and best success, and the first epoch (1-based) reaching `target`."""
+    success = [row["eval_success_rate"] for row in history]
+    reached = [row["epoch"] for row in history if row["eval_success_rate"] >= target]
+    return {
+        "epochs_done": len(history),
+        "final_success_rate": success[-1] if success else None,
+        "best_success_rate": max(success) if success else None,
+        f"first_epoch_success_{int(target * 100)}": reached[0] if reached else None,
+    }
+
+
+def read_history(run_dir: Path) -> list[dict]:
+    """A run's rows of metrics.jsonl, one per finished epoch (a last line cut short by a
+    killed process is not one)."""
+    path = run_dir / "metrics.jsonl"
+    if not path.exists():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            break
+    return rows
+
+
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 

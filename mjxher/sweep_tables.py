@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxher.grid import STATIC, TRACED
-from mjxher.run import summarize
+from mjxher.rundir import summarize
 
 
 def read_rows(path: Path) -> list[dict]:

@@ -26,7 +26,8 @@ from protocols import CLI, ROOT, TINY, TINY_FLAGS, cli, one_error_line
 from mjxher import ConfigError
 from mjxher.checkpoint import Checkpointer
 from mjxher.lock import DirectoryLock
-from mjxher.run import read_history, train
+from mjxher.run import train
+from mjxher.rundir import read_history
 
 SINGLE = dataclasses.replace(TINY, epochs=2, checkpoint=True)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
