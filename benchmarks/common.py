@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -16,8 +14,6 @@ import numpy as np
 from mujoco import mjx
 
 from envs import make_env
-
-TESTS = Path(__file__).resolve().parents[1] / "tests"
 
 
 def time_compiled(fn, *args, repeats: int = 5) -> float:
@@ -58,14 +54,6 @@ def _fmt(value) -> str:
     if isinstance(value, float):
         return f"{value:,.4g}" if abs(value) < 1000 else f"{value:,.0f}"
     return str(value)
-
-
-def tests_module(name: str):
-    """A module of tests/ (the scripted policies and C MuJoCo episodes of the object
-    tasks), imported as the tests import it."""
-    if str(TESTS) not in sys.path:
-        sys.path.insert(0, str(TESTS))
-    return importlib.import_module(name)
 
 
 def rollout_tasks(sample, episodes: int, seed: int = 0) -> tuple[np.ndarray, ...]:

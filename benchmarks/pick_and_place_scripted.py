@@ -1,4 +1,4 @@
-"""The scripted picker of tests/panda_pick_and_place_reference.py outside MJX: in C MuJoCo
+"""The scripted picker of tools/object_tasks/pick_and_place.py outside MJX: in C MuJoCo
 on our MJCF, and in panda-gym's own PandaPickAndPlace-v3 (PyBullet), on the tasks of
 tests/test_panda_pick_and_place.py's MJX rollout (the same keys through `sample_task`).
 
@@ -18,14 +18,15 @@ import json
 import jax
 import numpy as np
 
-from benchmarks.common import rollout_tasks, tests_module
+from benchmarks.common import rollout_tasks
 from envs.panda import NEUTRAL
 from envs.panda_pick_and_place import PandaPickAndPlace
+from tools.object_tasks.pick_and_place import c_episode, scripted_action
 
 
 def c_mujoco(env, goals, cubes) -> list[float]:
     """Final distances of the scripted picker's episodes in C MuJoCo."""
-    c_episode, out = tests_module("panda_pick_and_place_reference").c_episode, []
+    out = []
     for goal, cube in zip(goals, cubes, strict=True):
         qpos = np.concatenate([NEUTRAL, [0.0, 0.0], cube, [1.0, 0.0, 0.0, 0.0]])
         obs, _ = c_episode(env, qpos, goal)
@@ -39,7 +40,7 @@ def panda_gym(goals, cubes, steps: int) -> list[float]:
     import panda_gym  # noqa: F401  (registers the envs)
 
     env = gym.make("PandaPickAndPlace-v3").unwrapped
-    policy = jax.jit(tests_module("panda_pick_and_place_reference").scripted_action)
+    policy = jax.jit(scripted_action)
     out = []
     for goal, cube in zip(goals, cubes, strict=True):
         env.reset(seed=0)

@@ -22,7 +22,7 @@ out=${2:?usage: reproduce.sh STEP OUT_DIR}
 mkdir -p "$out"
 out=$(cd "$out" && pwd)  # absolute: mjx-epoch runs one command from another folder
 export PYTHONUNBUFFERED=1
-# The benchmark scripts import `benchmarks.common`: the repo root on the path.
+# The benchmark scripts import `benchmarks.common` and `tools`: the repo root on the path.
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 
 # The physics CI tests: the GPU machine's wheels come from

@@ -1,4 +1,4 @@
-"""The scripted striker of tests/panda_slide_reference.py in C MuJoCo (our MJCF, float64)
+"""The scripted striker of tools/object_tasks/slide.py in C MuJoCo (our MJCF, float64)
 on the tasks of tests/test_panda_slide.py's MJX rollout (the same keys through
 `sample_goal_and_object`): is the task solvable outside MJX too?
 
@@ -14,9 +14,10 @@ import json
 
 import numpy as np
 
-from benchmarks.common import rollout_tasks, tests_module
+from benchmarks.common import rollout_tasks
 from envs.panda import NEUTRAL
 from envs.panda_slide import PandaSlide
+from tools.object_tasks.slide import c_scripted_episode
 
 PUCK, GOAL = slice(6, 9), slice(18, 21)
 
@@ -30,11 +31,10 @@ def main() -> None:
         parser.error(f"--episodes must be in 1..64, got {args.episodes}")
     env = PandaSlide()
     goals, pucks = rollout_tasks(env.sample_goal_and_object, args.episodes, args.seed)
-    episode = tests_module("panda_slide_reference").c_scripted_episode
     distances = []
     for number, (goal, puck) in enumerate(zip(goals, pucks, strict=True)):
         qpos = np.concatenate([NEUTRAL, puck, [1.0, 0.0, 0.0, 0.0]])  # arm, free puck
-        obs, _ = episode(env, qpos, goal)
+        obs, _ = c_scripted_episode(env, qpos, goal)
         distances.append(float(np.linalg.norm(obs[-1, PUCK] - obs[-1, GOAL])))
         print(f"episode {number + 1}/{args.episodes}: final distance {distances[-1]:.4f} m",
               flush=True)  # fmt: skip

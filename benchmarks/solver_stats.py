@@ -11,24 +11,20 @@ import argparse
 
 import numpy as np
 
-from benchmarks.common import (
-    env_with_solver,
-    parse_solver_variant,
-    rollout_tasks,
-    tests_module,
-)
+from benchmarks.common import env_with_solver, parse_solver_variant, rollout_tasks
 from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush
+from tools.object_tasks.episodes import CSim, jax_float, jit, run_c_episode
+from tools.object_tasks.push import scripted_action
 
 
 def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, ...]:
     """Newton iterations per 2 ms step, line-search evaluations per iteration, and each
     episode's final cube-goal distance, of the scripted pusher on the push test's tasks
     (PRNGKey(0))."""
-    object_tasks = tests_module("object_tasks")
     iterations, evaluations, distances = [], [], []
 
-    class CountingSim(object_tasks.CSim):
+    class CountingSim(CSim):
         def substep(self):
             super().substep()
             n = int(self.d.solver_niter[0])
@@ -36,13 +32,11 @@ def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, ...]:
             stats = self.d.solver[: min(n, len(self.d.solver))]
             evaluations.extend(int(stat.neval) for stat in stats)
 
-    policy = object_tasks.jit(tests_module("panda_push_reference").scripted_action)
+    policy = jit(scripted_action)
     sim = CountingSim(env)
     for goal, cube in zip(*rollout_tasks(env.sample_goal_and_object, episodes), strict=True):
         qpos = np.concatenate([NEUTRAL, cube, [1.0, 0.0, 0.0, 0.0]])
-        obs, _, _ = object_tasks.run_c_episode(
-            sim, qpos, goal, lambda obs, _: policy(object_tasks.jax_float(obs))
-        )
+        obs, _, _ = run_c_episode(sim, qpos, goal, lambda obs, _: policy(jax_float(obs)))
         distances.append(np.linalg.norm(env.achieved_goal(obs[-1]) - goal))
     return np.array(iterations), np.array(evaluations), np.array(distances)
 

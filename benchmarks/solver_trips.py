@@ -15,7 +15,8 @@ import unittest.mock
 import jax
 import numpy as np
 
-from benchmarks.common import env_with_solver, parse_solver_variant, tests_module
+from benchmarks.common import env_with_solver, parse_solver_variant
+from tools.object_tasks.push import scripted_action
 
 
 def count_solver_iterations(batch: int, steps: int, variant: dict) -> np.ndarray:
@@ -30,7 +31,7 @@ def count_solver_iterations(batch: int, steps: int, variant: dict) -> np.ndarray
         return out
 
     env = env_with_solver("panda-push", variant)
-    policy = jax.jit(tests_module("panda_push_reference").scripted_action)
+    policy = jax.jit(scripted_action)
     # MJX's solver looks jax.lax.while_loop up when traced: only this step's trace counts.
     with unittest.mock.patch.object(jax.lax, "while_loop", counted_while_loop):
         step = jax.jit(jax.vmap(env.step))

@@ -1,4 +1,4 @@
-"""panda-gym's measured ee motion: benchmarks/panda_gym_motion.py's committed results
+"""panda-gym's measured ee motion: tools/panda_gym_motion.py's committed results
 (PyBullet is not a test dependency, so the tests read what the script measured)."""
 
 import json

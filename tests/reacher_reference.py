@@ -1,6 +1,6 @@
 """Gymnasium's Reacher-v5 trajectories that the Reacher tests replay (MuJoCo's C library,
 float64): the shared file's 64 episodes and the 512 that
-benchmarks/make_reacher_reference.py made, 340 of them driving joint1 into its limit
+tools/make_reacher_reference.py made, 340 of them driving joint1 into its limit
 (at up to 43 rad/s)."""
 
 from pathlib import Path

@@ -4,7 +4,7 @@ and from Gymnasium's own resets the policy succeeds as often as in ours.
 
 Our side runs the closed-form Reacher (the MJX Reacher's model and physics, equal to
 it and to Gymnasium to 1.7e-7 in float64: test_reacher_env.py), which compiles in
-seconds; `benchmarks/gym_transfer.py` gives the MJX env's figures. One policy is at
+seconds; `tools/gym_transfer.py` gives the MJX env's figures. One policy is at
 the ceiling (epoch 3) and one is not (epoch 1), where a mismatch of observation
 layout, action scale, frame skip or reset distribution would show."""
 
@@ -14,8 +14,8 @@ import gymnasium
 import numpy as np
 import pytest
 
-from benchmarks.gym_transfer import SparseGoalReacher, compare
 from mjxher.policy import NumpyPolicy
+from tools.gym_transfer import SparseGoalReacher, compare
 
 REFERENCE = Path(__file__).parent / "reference"
 EPISODES = 200

@@ -15,7 +15,7 @@ def imported(name):
 
 first = None
 names = []
-for package in ("mjxher", "envs", "benchmarks"):
+for package in ("mjxher", "envs", "benchmarks", "tools"):
     names.append(package)
     imported(package)
     names += [info.name for info in pkgutil.walk_packages(sys.modules[package].__path__,
@@ -37,7 +37,7 @@ def test_importing_every_module_and_train_py_starts_no_jax_backend():
     modules = result["modules"]
     # The walk found the packages' modules (a broken walk would pass vacuously).
     for name in ("mjxher.sac", "mjxher.networks", "mjxher.sweep", "envs.reacher_analytic",
-                 "envs.panda", "benchmarks.common"):  # fmt: skip
+                 "envs.panda", "benchmarks.common", "tools.object_tasks.slide"):  # fmt: skip
         assert name in modules, name
     assert result["first_to_start_a_backend"] is None, result["first_to_start_a_backend"]
 
@@ -70,4 +70,34 @@ def test_no_test_module_imports_a_tool_that_ci_does_not_install():
                 continue
             offenders += [f"{path.name}: {n}" for n in names
                           if n.split(".")[0] in TOOLS_NOT_DEPENDENCIES]  # fmt: skip
+    assert not offenders, offenders
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _imported_names(path: Path) -> list[str]:
+    """Every module name `path` imports, at any depth (a lazy import counts too)."""
+    names = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            names.append(node.module or "")
+    return names
+
+
+def test_benchmarks_and_tools_import_the_library_never_the_tests():
+    """benchmarks/ -> tools/ -> mjxher/, envs/: no benchmark or tool imports a module of
+    tests/ (nor puts tests/ on sys.path), and no tool imports a benchmark."""
+    test_modules = {path.stem for path in (ROOT / "tests").glob("*.py")} | {"tests"}
+    forbidden_in = {"benchmarks": test_modules, "tools": test_modules | {"benchmarks"}}
+    offenders = []
+    for folder, forbidden in forbidden_in.items():
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            where = path.relative_to(ROOT)
+            offenders += [f"{where}: {name}" for name in _imported_names(path)
+                          if name.split(".")[0] in forbidden]  # fmt: skip
+            if "sys.path" in path.read_text():
+                offenders.append(f"{where}: sys.path")
     assert not offenders, offenders

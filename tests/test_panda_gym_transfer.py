@@ -5,7 +5,7 @@ step's observation and displacement agree, and so do most episodes' outcomes.
 
 panda-gym and pybullet are not dependencies of the project: without them the module
 is skipped. Our side runs the closed-form Panda (the MJX Panda's dynamics, compiled
-in seconds); `benchmarks/panda_gym_transfer.py` gives the MJX env's figures over 500
+in seconds); `tools/panda_gym_transfer.py` gives the MJX env's figures over 500
 episodes. The policy is one that is not at the ceiling, where a mismatch would show."""
 
 from pathlib import Path
@@ -16,7 +16,9 @@ import pytest
 pytest.importorskip("pybullet")
 pytest.importorskip("panda_gym")
 
-from benchmarks.panda_gym_transfer import (  # noqa: E402
+from envs import make_env  # noqa: E402
+from mjxher.policy import NumpyPolicy  # noqa: E402
+from tools.panda_gym_transfer import (  # noqa: E402
     Args,
     PandaGym,
     compare,
@@ -24,8 +26,6 @@ from benchmarks.panda_gym_transfer import (  # noqa: E402
     main,
     our_interface,
 )
-from envs import make_env  # noqa: E402
-from mjxher.policy import NumpyPolicy  # noqa: E402
 
 REFERENCE = Path(__file__).parent / "reference"
 WEAK = REFERENCE / "policy_panda_motors_epoch3.npz"

@@ -1,7 +1,7 @@
 """The Panda's ee control moves as panda-gym's: bounded at the workspace's edge, and as
 far per step as PyBullet's motors move panda-gym's arm for random actions.
 
-panda-gym's figures come from benchmarks/panda_gym_motion.py's committed results
+panda-gym's figures come from tools/panda_gym_motion.py's committed results
 (PyBullet is not a test dependency); ours are measured here with the same functions.
 """
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from panda_gym_reference import panda_gym_motion
 
-from benchmarks.panda_gym_motion import Args, measure_ours
 from envs import make_env
+from tools.panda_gym_motion import Args, measure_ours
 
 # Over panda-gym's 10,000 random steps its ee moved at most 0.083 m, ours 0.096 m (the
 # arm's speed carries over between steps); held saturated actions, 0.059 m in both.

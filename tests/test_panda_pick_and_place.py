@@ -12,11 +12,12 @@ import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
-from object_tasks import assert_arm_is_reach_arm, scripted_rollout
-from panda_pick_and_place_reference import c_episode, one_step_errors, scripted_action
+from reach_arm import assert_arm_is_reach_arm
 
 from envs.panda import NEUTRAL
 from envs.panda_pick_and_place import N_ARM, PandaPickAndPlace
+from tools.object_tasks.episodes import scripted_rollout
+from tools.object_tasks.pick_and_place import c_episode, one_step_errors, scripted_action
 
 EPISODES = 64
 HALF_RANGE = 0.15  # pick_and_place.py: goal_xy_range = obj_xy_range = 0.3, centred on (0, 0)
@@ -205,8 +206,7 @@ def quantiles(errors):
 F64_SCRIPT = """
 import json, sys
 import numpy as np
-sys.path.insert(0, "tests")
-from panda_pick_and_place_reference import one_step_errors
+from tools.object_tasks.pick_and_place import one_step_errors
 from envs.panda_pick_and_place import PandaPickAndPlace
 states = dict(np.load(sys.argv[1]))
 errors = one_step_errors(PandaPickAndPlace(), states, states.pop("goal"))

@@ -12,11 +12,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from fresh_process import run_script
-from object_tasks import assert_arm_is_reach_arm, jit, scripted_rollout
-from panda_push_reference import c_episode, c_scripted_states, one_step_errors, scripted_action
+from reach_arm import assert_arm_is_reach_arm
 
 from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush, euler_from_quaternion
+from tools.object_tasks.episodes import jit, scripted_rollout
+from tools.object_tasks.push import c_episode, c_scripted_states, one_step_errors, scripted_action
 
 REFERENCE = Path(__file__).parent / "reference"
 EPISODES = 64
@@ -51,7 +52,7 @@ def test_arm_is_panda_reach_arm(env):
 
 def test_euler_is_pybullets():
     """Our quaternion-to-Euler conversion gives PyBullet's angles, at pitch +-90 degrees
-    too (tests/reference/pybullet_euler.npz, made by benchmarks/make_euler_reference.py)."""
+    too (tests/reference/pybullet_euler.npz, made by tools/make_euler_reference.py)."""
     reference = np.load(REFERENCE / "pybullet_euler.npz")
     ours = np.asarray(euler_from_quaternion(jnp.asarray(reference["quat"], jnp.float32)))
     np.testing.assert_allclose(ours, reference["euler"], atol=2e-5)
@@ -172,8 +173,7 @@ def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
 F64_SCRIPT = """
 import json, sys
 import numpy as np
-sys.path.insert(0, "tests")
-from panda_push_reference import c_scripted_states, one_step_errors
+from tools.object_tasks.push import c_scripted_states, one_step_errors
 from envs.panda_push import PandaPush
 env = PandaPush()
 qpos, goal = (np.asarray(x) for x in json.loads(sys.argv[1]))

@@ -11,12 +11,13 @@ import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
-from object_tasks import assert_arm_is_reach_arm, run_c_episode, scripted_rollout
-from panda_slide_reference import STATE_FIELDS, SlideSim, one_step_errors, scripted_action
+from reach_arm import assert_arm_is_reach_arm
 
 from envs.panda import NEUTRAL
 from envs.panda_push import N_ARM
 from envs.panda_slide import PandaSlide
+from tools.object_tasks.episodes import run_c_episode, scripted_rollout
+from tools.object_tasks.slide import STATE_FIELDS, SlideSim, one_step_errors, scripted_action
 
 EPISODES = 64
 HALF_RANGE = 0.15  # slide.py: goal_xy_range = obj_xy_range = 0.3
@@ -193,8 +194,7 @@ F64_SCRIPT = """
 import json
 import sys
 import numpy as np
-sys.path.insert(0, "tests")
-from panda_slide_reference import one_step_errors
+from tools.object_tasks.slide import one_step_errors
 from envs.panda_slide import PandaSlide
 states = dict(np.load(sys.argv[1]))
 errors = one_step_errors(PandaSlide(), states)

@@ -1,11 +1,11 @@
-"""For the PandaPickAndPlace tests: a scripted picker, and episodes stepped by C MuJoCo."""
+"""PandaPickAndPlace: a scripted picker, and episodes stepped by C MuJoCo."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from object_tasks import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 from envs.panda_pick_and_place import FINGERS, N_ARM
+from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 HOVER = 0.05  # m of the ee above the cube's centre before lowering (fingertips 7 mm below it)
 NEAR_XY = 0.006  # m: the ee over the cube's centre, to lower onto it

@@ -1,6 +1,6 @@
 """Reference trajectories of Gymnasium's own Reacher-v5, for the parity tests.
 
-    python benchmarks/make_reacher_reference.py --out tests/reference/reacher_v5_set.npz
+    python tools/make_reacher_reference.py --out tests/reference/reacher_v5_set.npz
 
 Steps `gymnasium.make("Reacher-v5")` (MuJoCo's C library, float64, MuJoCo's default
 solver settings) from `reset(seed=first_seed + i)` under several families of action
@@ -128,7 +128,7 @@ def main(args: Args) -> None:
     data = {key: np.stack([e[key] for e in episodes]) for key in episodes[0]}
     crossings, speeds = limit_crossings(data["observations"])
     meta = {
-        "script": "benchmarks/make_reacher_reference.py",
+        "script": "tools/make_reacher_reference.py",
         "commit": commit(),
         "env": "gymnasium.make('Reacher-v5'), default arguments",
         "episodes_per_family": args.episodes_per_family,

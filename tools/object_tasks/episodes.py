@@ -1,5 +1,5 @@
-"""For the object-task tests (push, slide, pick and place): the scripted MJX rollout,
-the arm's model check, episodes and single steps in C MuJoCo."""
+"""The object tasks' (push, slide, pick and place) episodes: a scripted policy's MJX
+rollout, episodes and single steps in C MuJoCo."""
 
 import jax
 import jax.numpy as jnp
@@ -7,11 +7,8 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs.panda import MODEL_PATH as REACH_MODEL_PATH
 from envs.panda import XLA_CPU_OPTIONS
 from envs.panda_push import N_ARM
-
-ARM_LINKS = ("link0", *(f"link{i}" for i in range(1, 8)))
 
 
 def jit(fn):
@@ -42,24 +39,6 @@ def scripted_rollout(env, policy, keys, timed=False) -> tuple[np.ndarray, ...]:
         return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
 
     return tuple(np.asarray(x) for x in jit(rollout)(keys))
-
-
-def assert_arm_is_reach_arm(model, hand=True, armature=True) -> mujoco.MjModel:
-    """`model`'s arm is panda.xml's (returned): the links' bodies (with `hand`, the
-    hand's too), the joints' ranges, the motors (with `armature`, the joints' armature),
-    the grasp site and the timestep."""
-    reach = mujoco.MjModel.from_xml_path(str(REACH_MODEL_PATH))
-    for name in (*ARM_LINKS, "hand") if hand else ARM_LINKS:
-        a, b = reach.body(name), model.body(name)
-        for field in ("pos", "quat", "mass", "inertia", "ipos", "iquat"):
-            np.testing.assert_allclose(getattr(a, field), getattr(b, field), err_msg=name)
-    np.testing.assert_allclose(reach.jnt_range, model.jnt_range[:N_ARM])
-    motors = ("actuator_ctrlrange", "actuator_gainprm", "actuator_biasprm")
-    for field in (*motors, "dof_armature") if armature else motors:
-        np.testing.assert_allclose(getattr(reach, field), getattr(model, field)[: reach.nu])
-    np.testing.assert_allclose(reach.site("grasp").pos, model.site("grasp").pos)
-    assert model.opt.timestep == reach.opt.timestep
-    return reach
 
 
 class CSim:

@@ -1,6 +1,6 @@
 """How far the Panda's end effector moves per step: panda-gym's PandaReach-v3 beside ours.
 
-    python benchmarks/panda_gym_motion.py            # our two Panda envs, and panda-gym's
+    python tools/panda_gym_motion.py            # our two Panda envs, and panda-gym's
 
 For each env, `ee` control:
 (a) saturated actions held from the neutral pose, each axis +1 and -1, for an episode:
@@ -212,7 +212,7 @@ def measure_panda_gym(args: Args) -> tuple[dict, dict]:
 
 
 PANDA_SOURCES = ("envs/panda.py", "envs/panda_analytic.py", "envs/arm.py", "envs/clamping.py",
-                 "envs/assets/panda.xml", "benchmarks/panda_gym_motion.py")  # fmt: skip
+                 "envs/assets/panda.xml", "tools/panda_gym_motion.py")  # fmt: skip
 
 
 def panda_sources_clean() -> bool | None:

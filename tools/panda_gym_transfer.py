@@ -1,6 +1,6 @@
 """An exported Panda policy in panda-gym's PandaReach-v3 (PyBullet) beside our Panda env.
 
-    python benchmarks/panda_gym_transfer.py weak.npz strong.npz --episodes 500
+    python tools/panda_gym_transfer.py weak.npz strong.npz --episodes 500
 
 Each policy (`train.py export`, ee control) acts through the NumPy forward pass of
 `mjxher.policy` in both simulators, every episode for all its 50 steps (PandaReach-v3
@@ -47,14 +47,14 @@ PANDA_ENVS = ("panda-reach", "panda-reach-analytic")
 # The files that make these figures: their hashes go into the results, so that a run
 # from a tree whose Panda differs from its commit's can still be traced.
 SOURCES = ("envs/panda.py", "envs/panda_analytic.py", "envs/arm.py", "envs/assets/panda.xml",
-           "mjxher/policy.py", "benchmarks/panda_gym_transfer.py")  # fmt: skip
+           "mjxher/policy.py", "tools/panda_gym_transfer.py")  # fmt: skip
 
 
 def missing_panda_gym() -> str | None:
     """Why panda-gym cannot run here, or None."""
     missing = [name for name in ("panda_gym", "pybullet") if importlib.util.find_spec(name) is None]
     if missing:
-        return (f"{' and '.join(missing)} not installed: this benchmark needs panda-gym "
+        return (f"{' and '.join(missing)} not installed: this tool needs panda-gym "
                 "(pip install panda-gym==3.0.7, which brings pybullet)")  # fmt: skip
     return None
 

@@ -1,11 +1,11 @@
-"""For the PandaPush tests: a scripted pusher, and the same episode stepped by C MuJoCo."""
+"""PandaPush: a scripted pusher, and the same episode stepped by C MuJoCo."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from object_tasks import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 from envs.panda_push import N_ARM
+from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 BEHIND = 0.045  # m from the cube's centre to the ee's, behind it, before pushing
 PUSH_HEIGHT = 0.02  # the ee at the cube's centre height

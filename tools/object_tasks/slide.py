@@ -1,14 +1,14 @@
-"""For the PandaSlide tests: a scripted striker, and episodes stepped by C MuJoCo."""
+"""PandaSlide: a scripted striker, and episodes stepped by C MuJoCo."""
 
 import copy
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from object_tasks import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 from envs.panda_push import N_ARM
 from envs.panda_slide import DAMPING_K1, DAMPING_K2
+from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 FRICTION = 0.02  # puck-table: Bullet's product of the puck's 0.04 and the table's 0.5
 G = 9.81
@@ -57,7 +57,8 @@ def slide_table(v_max=2.5, n_v=251, n_steps=60, substeps=20) -> tuple[np.ndarray
     return speeds, np.stack(out, axis=1)
 
 
-SPEEDS, SLID = (jnp.asarray(a, jnp.float32) for a in slide_table())
+# float32 numpy, not jax arrays: importing this module starts no JAX backend
+SPEEDS, SLID = (a.astype(np.float32) for a in slide_table())
 
 
 def needed_speed(distance: jax.Array, steps_left: jax.Array) -> jax.Array:

@@ -1,0 +1,1 @@
+"""Tools, not benchmarks: transfer and motion checks, reference makers, scripted policies."""

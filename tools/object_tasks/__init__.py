@@ -1,0 +1,1 @@
+"""The object tasks' scripted policies and their C MuJoCo episodes, for tests and benchmarks."""
