@@ -11,8 +11,17 @@ every option.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from typing import Annotated
+
+# Run as a script, Ctrl-C and SIGTERM are noted from here on, before the imports below
+# (seconds): main() then stops cleanly (mjxher.signals.EARLY).
+_early_signals: list[int] | None = None
+if __name__ == "__main__":
+    _early_signals = []
+    for _signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_signum, lambda signum, frame: _early_signals.append(signum))
 
 # MuJoCo picks its OpenGL backend when first imported (below, through mjxher): without a
 # display, `eval --video` renders off-screen through EGL unless MUJOCO_GL says otherwise.
@@ -22,7 +31,7 @@ if sys.platform == "linux" and not (os.environ.get("DISPLAY") or os.environ.get(
 # ruff: noqa: E402
 import tyro
 
-from mjxher import compile_cache
+from mjxher import compile_cache, signals
 from mjxher.config import ConfigError, TrainConfig
 from mjxher.evaluate import EvalConfig
 from mjxher.experiment_file import expand_experiment_files
@@ -94,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
     given = list(argv)  # as typed: the command a stopped run prints to resume it
     from mjxher.rundir import EXIT_CODES, RunError, resume_command
 
+    if _early_signals is not None and _take_over_early_signals(argv):
+        return _stopped(signals.EARLY[0])
+
     try:
         argv = expand_experiment_files(argv)
     except ConfigError as error:
@@ -127,9 +139,8 @@ def main(argv: list[str] | None = None) -> int:
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:  # before the run took signals over (or after)
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as stop:  # before the run took signals over (or after)
+        return _stopped(getattr(stop, "signum", signal.SIGINT))
     if summary["epochs_done"]:
         print(
             f"done ({summary['status']}): {summary['epochs_done']} epochs, final success "
@@ -170,9 +181,8 @@ def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:  # before the sweep took signals over
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as stop:  # before the sweep took signals over
+        return _stopped(getattr(stop, "signum", signal.SIGINT))
     status = result["status"]
     print(f"done ({status}): {len(result['summary'])} setups, results in {result['dir']}")
     axes = list(parse_grid(sweep.grid)) or ["strategy"]  # a setup is named by what varies
@@ -186,6 +196,26 @@ def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
     if status != "finished":
         print(f"resume with: {resume_command(argv or sys.argv[1:], '--name', result['dir'])}")
     return EXIT_CODES[status]
+
+
+def _take_over_early_signals(argv: list[str]) -> bool:
+    """Hand the signals noted since the first line to mjxher.signals: a training command
+    keeps noting them until its run takes them over; the tools get Python's usual
+    KeyboardInterrupt back. Whether one came already."""
+    signals.EARLY.extend(_early_signals)
+    if argv and argv[0] in ("plot", "eval", "export"):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    else:
+        signals.record_early()
+    return bool(signals.EARLY)
+
+
+def _stopped(signum: int) -> int:
+    """One line and the shell's exit code (128 + the signal's number) for a stop that
+    came before anything was trained."""
+    print("terminated" if signum == signal.SIGTERM else "interrupted", file=sys.stderr)
+    return 128 + signum
 
 
 if __name__ == "__main__":

@@ -18,6 +18,12 @@ import jax
 
 NOW, EPOCH, DEFER = "now", "epoch", "defer"
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# Signals that came before a run took them over (train.py records them from its first
+# line, while the imports take seconds): the run stops as soon as it starts.
+EARLY: list[int] = []
+# Python ignores an exception raised inside a garbage-collector callback (JAX has one),
+# printing "Exception ignored in ..."; a signal that lands there is delivered again.
+_SWALLOWING = ("_xla_gc_callback",)
 
 
 class Stopped(KeyboardInterrupt):
@@ -32,6 +38,23 @@ def signal_name(signum: int) -> str:
     return "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
 
 
+def _inside(frame, names: tuple[str, ...]) -> bool:
+    """Whether `frame` or one of its callers is a function called one of `names`."""
+    while frame is not None:
+        if frame.f_code.co_name in names:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def record_early() -> None:
+    """Until a run takes them over, SIGINT and SIGTERM are only noted in `EARLY`: a
+    KeyboardInterrupt raised inside an import or a JAX callback would be a traceback, or
+    be swallowed."""
+    for signum in SIGNALS:
+        signal.signal(signum, lambda signum, frame: EARLY.append(signum))
+
+
 class StopSignals:
     """Within `with`, SIGINT and SIGTERM ask the run to stop (see the module's doc).
 
@@ -44,11 +67,15 @@ class StopSignals:
         self._mode = NOW
         self._previous = {}
         self._announced = False
+        self._redelivered = False
 
     def __enter__(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():
             for signum in SIGNALS:
                 self._previous[signum] = signal.signal(signum, self._handle)
+            if EARLY:  # asked to stop before the run began: nothing to keep
+                self.__exit__()
+                raise Stopped(EARLY[0])
         return self
 
     def __exit__(self, *exc) -> None:
@@ -57,10 +84,17 @@ class StopSignals:
         self._previous = {}
 
     def _handle(self, signum, frame) -> None:
-        self.count += 1
+        if self._redelivered:
+            self._redelivered = False
+        else:
+            self.count += 1
         if self.signum is None:
             self.signum = signum
         if self._mode == NOW or (self._mode == EPOCH and self.count > 1):
+            if _inside(frame, _SWALLOWING):
+                self._redelivered = True
+                threading.Timer(0.01, signal.raise_signal, (signum,)).start()
+                return
             raise Stopped(signum)
 
     @property

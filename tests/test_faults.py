@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import jax
@@ -183,12 +184,37 @@ def test_ctrl_c_while_compiling_stops_cleanly_and_says_how_to_resume(cache_dir, 
     stdout, stderr = signal_on(process, lines, "compiling", signal.SIGINT)
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr and not any(line.startswith("epoch") for line in stdout)
+    assert "Exception ignored" not in stderr  # a signal inside JAX's gc callback is redelivered
     (run_dir,) = tmp_path.iterdir()  # the default name, with its timestamp
     assert json.loads((run_dir / "summary.json").read_text())["status"] == "interrupted"
     assert stdout[-1] == "resume with: " + shlex.join(
         ["python", "train.py", "quick", *TINY_FLAGS, "--epochs", "2", "--out-dir",
          str(tmp_path), "--run-name", run_dir.name]
     )  # fmt: skip
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("after_s", [0.3, 1.5, 4.0])
+def test_a_stop_in_the_first_seconds_is_one_line_and_its_exit_code(
+    cache_dir, tmp_path, signum, after_s
+):
+    """While Python imports JAX and MJX, before any run began: never a traceback, never
+    swallowed (training to the end), nothing half-written."""
+    process, lines = start("quick", *TINY_FLAGS, "--epochs", 2, "--out-dir", tmp_path,
+                           cache=cache_dir)  # fmt: skip
+    time.sleep(after_s)
+    process.send_signal(signum)
+    stdout = []
+    while (line := lines.get(timeout=300)) is not None:
+        stdout.append(line)
+    process.wait(timeout=60)
+    stderr = process.stderr.read()
+    assert process.returncode == 128 + signum, stderr
+    assert stderr.strip().splitlines()[-1] in ("interrupted", "terminated"), stderr
+    assert "Traceback" not in stderr and "Exception ignored" not in stderr
+    assert not any(line.startswith("epoch") for line in stdout)
+    for run_dir in tmp_path.iterdir():  # a run stopped as it began: no epoch, no row
+        assert not (run_dir / "metrics.csv").exists() or read_history(run_dir) == []
 
 
 def test_sigterm_finishes_the_epoch_in_flight_and_the_resume_is_exact(cache_dir, tmp_path):
