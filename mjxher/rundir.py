@@ -8,6 +8,7 @@ settings or tables.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import os
@@ -121,18 +122,53 @@ def summarize(history: list[dict], target: float = 0.9) -> dict:
 
 
 def read_history(run_dir: Path) -> list[dict]:
-    """A run's rows of metrics.jsonl, one per finished epoch (a last line cut short by a
-    killed process is not one)."""
-    path = run_dir / "metrics.jsonl"
+    """A run's rows, one per finished epoch: metrics.jsonl's (a last line cut short by a
+    killed process is not one), or metrics.csv's where that file holds more, as when
+    metrics.jsonl was deleted or damaged (both are appended together, row by row)."""
+    rows = _jsonl_rows(run_dir / "metrics.jsonl")
+    table = _csv_rows(run_dir / "metrics.csv")
+    return table if len(table) > len(rows) else rows
+
+
+def _jsonl_rows(path: Path) -> list[dict]:
+    rows = []
+    if path.exists():
+        for line in path.read_text(errors="replace").splitlines():
+            try:
+                rows.append(json.loads(line))
+            except ValueError:
+                break
+    return rows
+
+
+def _csv_rows(path: Path) -> list[dict]:
+    """metrics.csv's whole rows, each value read back as the number or flag it was."""
     if not path.exists():
         return []
+    text = path.read_text(errors="replace")
+    lines = text.splitlines()
+    if not text.endswith("\n"):  # a row cut short: its last number may be cut too
+        lines = lines[:-1]
+    reader = csv.reader(lines)
+    header = next(reader, None)
     rows = []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except ValueError:
+    for values in reader:
+        if header is None or len(values) != len(header):
             break
+        rows.append({name: _value(value) for name, value in zip(header, values, strict=True)})
     return rows
+
+
+def _value(text: str):
+    """A CSV cell as the JSON value it was written from: str() of an int, float or bool."""
+    if text in ("True", "False"):
+        return text == "True"
+    for parse in (int, float):
+        try:
+            return parse(text)
+        except ValueError:
+            pass
+    return text
 
 
 def _flag(name: str) -> str:

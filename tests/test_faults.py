@@ -300,6 +300,29 @@ def test_no_readable_checkpoint_is_one_error_naming_each(finished, tmp_path):
     assert snapshot(tmp_path / "copy") == before
 
 
+# Damaged tables.
+
+
+def bad_middle_line(path: Path) -> None:
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text(lines[0] + "{not json\n" + "".join(lines[1:]))
+
+
+@pytest.mark.parametrize("damage", [Path.unlink, bad_middle_line], ids=["deleted", "bad line"])
+def test_a_damaged_metrics_jsonl_is_rebuilt_from_metrics_csv(finished, tmp_path, damage):
+    """Its checkpoints and metrics.csv are intact: the run resumes with its rows whole."""
+    config = copy_of(finished, tmp_path)
+    run_dir = tmp_path / "copy"
+    before = read_history(run_dir)
+    damage(run_dir / "metrics.jsonl")
+    assert read_history(run_dir) == before  # the same numbers, read back from the CSV
+    lines = []
+    summary = train(dataclasses.replace(config, epochs=3), print_fn=lines.append, tensorboard=False)
+    assert f"resumed {run_dir} at epoch 2" in lines and summary["status"] == "finished"
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert without_times(rows[:2]) == without_times(before) and len(rows) == 3
+
+
 # A failed save.
 
 
