@@ -27,7 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
-from mjxher.rundir import RunError, write_json
+from mjxher.config import ConfigError
+from mjxher.rundir import RunError, config_to_json, settings_differences, write_json
 
 FINGERPRINT = "fingerprint.json"
 
@@ -176,10 +177,14 @@ class Checkpointer:
     it is safe beside a run that is training. `save` (only where `enabled`) is for the
     process that holds the run directory's lock."""
 
-    def __init__(self, directory: Path, max_to_keep: int = 2, enabled: bool = True):
+    def __init__(self, directory: Path, max_to_keep: int = 2, enabled: bool = True,
+                 configs: list | None = None):  # fmt: skip
+        """`configs`: the TrainConfig of each run in the state; each checkpoint records
+        their settings, and a restore refuses one trained with other settings."""
         self.directory = Path(directory).absolute()
         self.max_to_keep = max_to_keep
         self.enabled = enabled
+        self.configs = configs
         self._writer = None
         self._pending: tuple[int, dict] | None = None
 
@@ -242,10 +247,33 @@ class Checkpointer:
                 skipped.append((step, "its metrics were never written"))
                 continue
             try:
-                return Restored(step, self.restore(step, like), skipped)
+                state = self.restore(step, like)
             except RunError as error:
                 skipped.append((step, str(error)))
+                continue
+            self._refuse_other_settings(step)
+            return Restored(step, state, skipped)
         return Restored(None, None, skipped) if skipped else None
+
+    def _refuse_other_settings(self, step: int) -> None:
+        """A `ConfigError` when epoch `step` was trained with other settings than
+        `configs` (whatever config.json says: the checkpoint is what training resumes)."""
+        path = self.directory / str(step) / FINGERPRINT
+        saved = json.loads(path.read_text()).get("settings") if path.exists() else None
+        if self.configs is None or saved is None:
+            return  # saved before checkpoints carried their settings
+        differences = []
+        for index, (stored, config) in enumerate(zip(saved, self.configs, strict=False)):
+            where = f"run {index}: " if len(self.configs) > 1 else ""
+            differences += [where + d for d in settings_differences(stored, config)]
+        if len(saved) != len(self.configs):
+            differences.append(f"{len(saved)} runs, now {len(self.configs)}")
+        if differences:
+            raise ConfigError(
+                f"the checkpoint of epoch {step} in {self.directory} was trained with other "
+                f"settings: {'; '.join(differences)}. Resume it with its own settings, or "
+                "start another run"
+            )
 
     def restore_latest(self, like):
         """The newest state that restores whole, or None when there is none."""
@@ -285,6 +313,8 @@ class Checkpointer:
         self.wait()
         _drop_closed_loop_reports()
         checksums = {"checksums": fingerprint(state), "leaves": leaf_names(state)}
+        if self.configs is not None:
+            checksums["settings"] = [config_to_json(config) for config in self.configs]
         try:
             with quiet_orbax():
                 self._manager().save(step, args=ocp.args.StandardSave(state))

@@ -86,7 +86,7 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
         refuse_changed_settings(run_dir, settings_differences(stored, config), "--run-name")
     history = read_history(run_dir)
     checkpointer = Checkpointer(run_dir / "checkpoints", config.keep_checkpoints,
-                                enabled=config.checkpoint)  # fmt: skip
+                                enabled=config.checkpoint, configs=[config])  # fmt: skip
     if history and not checkpointer.all_steps():
         raise ConfigError(
             f"{run_dir} holds {len(history)} finished epochs and no checkpoint to resume them "

@@ -369,7 +369,8 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
     try:
         for number, (key, program, indices) in enumerate(programs):
             checkpointer = Checkpointer(out / "checkpoints" / f"program-{number}",
-                                        base.keep_checkpoints, enabled=base.checkpoint)  # fmt: skip
+                                        base.keep_checkpoints, enabled=base.checkpoint,
+                                        configs=program.runs)  # fmt: skip
             try:
                 status = _train_program(program, key, indices, checkpointer, record)
             finally:

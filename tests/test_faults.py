@@ -381,6 +381,30 @@ def test_a_resume_with_other_settings_is_refused_before_anything_changes(finishe
     assert snapshot(run_dir) == before
 
 
+@pytest.mark.parametrize("config_json", [None, "null", "edited"])
+def test_the_checkpoint_guards_its_settings_whatever_config_json_says(
+    finished, tmp_path, config_json
+):
+    """config.json deleted, null, or edited to the new value: the checkpoint carries the
+    settings it was trained with, and a resume with --alpha 0.1 is still refused."""
+    config = copy_of(finished, tmp_path)
+    path = tmp_path / "copy" / "config.json"
+    if config_json is None:
+        path.unlink()
+    elif config_json == "null":
+        path.write_text("null")
+    else:
+        path.write_text(path.read_text().replace('"alpha": 0.05', '"alpha": 0.1'))
+    before = snapshot(tmp_path / "copy")
+    changed = dataclasses.replace(config, alpha=0.1)
+    with pytest.raises(ConfigError) as error:
+        train(changed, print_fn=quiet, tensorboard=False)
+    if config_json != "null":  # (null is refused sooner, as no settings file)
+        assert "the checkpoint of epoch 2" in str(error.value)
+        assert "--alpha (stored 0.05, now 0.1)" in str(error.value)
+    assert snapshot(tmp_path / "copy") == before
+
+
 def test_the_command_line_refuses_other_settings_in_one_line(finished):
     code, _, err = cli("quick", *TINY_FLAGS, "--hidden-sizes", 64, 64, "--epochs", 3,
                        "--out-dir", finished.out_dir, "--run-name", finished.run_name)  # fmt: skip
