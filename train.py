@@ -139,6 +139,8 @@ def main(argv: list[str] | None = None) -> int:
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
+    except OSError as error:  # a full disk or a folder gone, where no finer message is given
+        return _os_error(error)
     except KeyboardInterrupt as stop:  # before the run took signals over (or after)
         return _stopped(getattr(stop, "signum", signal.SIGINT))
     if summary["epochs_done"]:
@@ -181,6 +183,8 @@ def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
+    except OSError as error:
+        return _os_error(error)
     except KeyboardInterrupt as stop:  # before the sweep took signals over
         return _stopped(getattr(stop, "signum", signal.SIGINT))
     status = result["status"]
@@ -209,6 +213,13 @@ def _take_over_early_signals(argv: list[str]) -> bool:
     else:
         signals.record_early()
     return bool(signals.EARLY)
+
+
+def _os_error(error: OSError) -> int:
+    """One line for a file that could not be written or read: which, and why."""
+    where = f"{error.filename}: " if error.filename else ""
+    print(f"error: {where}{error.strerror or error}", file=sys.stderr)
+    return 1
 
 
 def _stopped(signum: int) -> int:

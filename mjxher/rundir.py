@@ -86,8 +86,12 @@ def open_directory(directory: Path, flag: str) -> DirectoryLock:
 def write_text(path: Path, text: str) -> None:
     """Write `path` whole: a temporary file beside it, then an atomic rename."""
     temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_text(text)
-    os.replace(temporary, path)
+    try:
+        temporary.write_text(text)
+        os.replace(temporary, path)
+    except OSError as error:  # a full disk: no half-written file stays, the error names `path`
+        temporary.unlink(missing_ok=True)
+        raise OSError(error.errno, error.strerror, str(path)) from None
 
 
 def write_json(path: Path, value) -> None:

@@ -6,6 +6,7 @@ All on the tiny closed-form protocol: one program, compiled once for the session
 
 import contextlib
 import dataclasses
+import errno
 import io
 import json
 import os
@@ -360,6 +361,22 @@ def test_a_failed_save_is_one_error_and_keeps_the_last_good_checkpoint(finished,
     code, out, _ = cli(*argv)  # space again: the same command resumes
     assert code == 0 and f"resumed {run_dir} at epoch 1" in out
     assert [row["epoch"] for row in read_history(run_dir)] == [1, 2, 3]
+
+
+def test_a_full_disk_at_the_first_write_is_one_line_and_leaves_no_temporary(tmp_path, monkeypatch):
+    real = Path.write_text
+
+    def full(self, text, *args, **kwargs):
+        if self.name == ".config.json.tmp":
+            real(self, text[:10])  # a part of it reached the disk
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", full)
+    code, _, err = cli("quick", *TINY_FLAGS, "--out-dir", tmp_path, "--run-name", "full")
+    path = tmp_path / "full" / "config.json"
+    assert code == 1 and one_error_line(err) == f"error: {path}: No space left on device"
+    assert not (tmp_path / "full" / ".config.json.tmp").exists()
 
 
 # A resume with other settings.
