@@ -149,11 +149,7 @@ def _csv_rows(path: Path) -> list[dict]:
     """metrics.csv's whole rows, each value read back as the number or flag it was."""
     if not path.exists():
         return []
-    text = path.read_text(errors="replace")
-    lines = text.splitlines()
-    if not text.endswith("\n"):  # a row cut short: its last number may be cut too
-        lines = lines[:-1]
-    reader = csv.reader(lines)
+    reader = csv.reader(whole_lines(path))
     header = next(reader, None)
     rows = []
     for values in reader:
@@ -161,6 +157,14 @@ def _csv_rows(path: Path) -> list[dict]:
             break
         rows.append({name: _value(value) for name, value in zip(header, values, strict=True)})
     return rows
+
+
+def whole_lines(path: Path) -> list[str]:
+    """The lines of a table that a killed process may have cut mid-row: a last line
+    without its newline is left out (its last number may be cut short too)."""
+    text = path.read_text(errors="replace")
+    lines = text.splitlines()
+    return lines if text.endswith("\n") else lines[:-1]
 
 
 def _value(text: str):

@@ -8,17 +8,23 @@ from pathlib import Path
 
 import numpy as np
 
+from mjxher.config import ConfigError
 from mjxher.grid import STATIC, TRACED
-from mjxher.rundir import summarize
+from mjxher.rundir import summarize, whole_lines
 
 
 def read_rows(path: Path) -> list[dict]:
     """Every row of a results.csv, typed as it was written (a stopped sweep's, say)."""
     kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int,
              "diverged": lambda text: text == "True"}  # fmt: skip
-    with open(path, newline="") as f:
-        return [{name: kinds.get(name, float)(value) for name, value in row.items()}
-                for row in csv.DictReader(f)]  # fmt: skip
+    rows = []
+    for number, row in enumerate(csv.DictReader(whole_lines(path)), start=2):
+        try:
+            rows.append({name: kinds.get(name, float)(value) for name, value in row.items()})
+        except (TypeError, ValueError, AttributeError):  # a short row, a value not its kind
+            raise ConfigError(f"{path}, line {number}, is damaged; restore it, or delete its "
+                              "folder to start over") from None  # fmt: skip
+    return rows
 
 
 def summarize_setups(rows: list[dict], target: float = 0.9) -> list[dict]:

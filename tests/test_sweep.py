@@ -156,6 +156,19 @@ def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
     assert "first_epoch_90_mean" in summary[0] and "diverged" in summary[0]
 
 
+def test_a_damaged_results_csv_loses_only_a_cut_row_or_is_one_clear_error(sweep_result, tmp_path):
+    _, result = sweep_result
+    text = (Path(result["dir"]) / "results.csv").read_text()
+    whole = read_rows(Path(result["dir"]) / "results.csv")
+    cut = tmp_path / "results.csv"
+    cut.write_text(text[: len(text) - 40])  # killed mid-row: that row is not one
+    assert read_rows(cut) == whole[:-1]
+    lines = text.splitlines(keepends=True)
+    cut.write_text(lines[0] + lines[1][:30] + "\n" + "".join(lines[2:]))
+    with pytest.raises(ConfigError, match=r"results.csv, line 2, is damaged"):
+        read_rows(cut)
+
+
 def test_a_stopped_sweep_keeps_its_epoch_and_prints_the_command_that_resumes_it(
     stopped_and_resumed,
 ):
