@@ -213,9 +213,9 @@ def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> 
         state = program.init()
     done = 0
     with stop.mode(DEFER):
-        restored = checkpointer.restore_newest(
-            state, at_most=max((row["epoch"] for row in previous), default=0)
-        )
+        # The last epoch whose rows every run of the program has (a cut table may lack one).
+        written = min(max((r["epoch"] for r in previous if r["run"] == i), default=0) for i in own)
+        restored = checkpointer.restore_newest(state, at_most=written)
         if restored is not None:
             if restored.state is None:
                 reasons = "; ".join(f"epoch {step}: {why}" for step, why in restored.skipped)

@@ -9,6 +9,7 @@ import dataclasses
 import json
 import os
 import shlex
+import shutil
 import signal
 from pathlib import Path
 from types import SimpleNamespace
@@ -167,6 +168,22 @@ def test_a_damaged_results_csv_loses_only_a_cut_row_or_is_one_clear_error(sweep_
     cut.write_text(lines[0] + lines[1][:30] + "\n" + "".join(lines[2:]))
     with pytest.raises(ConfigError, match=r"results.csv, line 2, is damaged"):
         read_rows(cut)
+
+
+def test_a_sweep_whose_results_csv_was_cut_resumes_to_the_same_rows(sweep_result, tmp_path):
+    """The cut row's run lacks its last epoch: its program resumes from the epoch before
+    and writes the same numbers again."""
+    sweep, result = sweep_result
+    copy = tmp_path / Path(result["dir"]).name
+    shutil.copytree(result["dir"], copy)
+    text = (copy / "results.csv").read_text()
+    (copy / "results.csv").write_text(text[: len(text) - 40])
+    lines = []
+    again = run_sweep(dataclasses.replace(sweep, base=dataclasses.replace(
+        sweep.base, out_dir=tmp_path), name=copy.name), lines.append)  # fmt: skip
+    assert any("resumed at epoch 1" in line for line in lines), lines
+    untimed = lambda rows: [{k: v for k, v in r.items() if k != "epoch_seconds"} for r in rows]  # noqa: E731
+    assert sorted(untimed(again["rows"]), key=str) == sorted(untimed(result["rows"]), key=str)
 
 
 def test_a_stopped_sweep_keeps_its_epoch_and_prints_the_command_that_resumes_it(
