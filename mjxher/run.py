@@ -171,8 +171,12 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
         summary.update(status="failed", error=str(error))
         raise
     finally:
-        writer.close()
-        checkpointer.close()  # no save is in progress: the loop finished each one
+        closing = []  # a full disk may fail these too: the run's own failure is told first
+        for close in (writer.close, checkpointer.close):  # no save is in flight: the loop waited
+            try:
+                close()
+            except (OSError, RunError) as error:
+                closing.append(error)
         if diverged:
             summary["diverged"] = diverged
         summary.update(provenance(), **summarize(history))
@@ -182,6 +186,8 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
             if summary["status"] != "failed":  # else the first failure is what to report
                 raise RunError(f"cannot write {run_dir / 'summary.json'}: "
                                f"{error.strerror or error}") from None  # fmt: skip
+        if closing and summary["status"] != "failed":
+            raise closing[0]
     _say_how_it_ended(summary, run_dir, print_fn)
     return summary
 

@@ -379,11 +379,18 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
                 break
     except KeyboardInterrupt:  # stopped while compiling or setting up a program
         status = stop.status
+    except BaseException:
+        status = "failed"
+        raise
     finally:
         summary = summarize_setups(record.all_rows())
         if is_main:
-            write_csv(out / "summary.csv", summary)
-            write_json(out / "timings.json", record.timings)
+            try:
+                write_csv(out / "summary.csv", summary)
+                write_json(out / "timings.json", record.timings)
+            except OSError:
+                if status != "failed":  # else the first failure is the one to report
+                    raise
     if status != "finished":
         how = "terminated (SIGTERM)" if status == "terminated" else "interrupted"
         print_fn(f"{how}: the finished epochs are saved in {out}")
