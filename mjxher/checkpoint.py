@@ -3,10 +3,11 @@
 Layout: `<directory>/<epoch>/` is orbax's save of the state (its `default/` item is a
 `StandardSave`, which readers such as `train.py eval` restore with orbax directly),
 and `<epoch>/fingerprint.json` holds two checksums of every leaf, with the leaf's name,
-written once orbax has committed the epoch. Orbax reads some damaged files without complaint (zeroed
-bytes inside a data file restore as wrong numbers), so a restore recomputes the
-checksums and refuses a state that differs from the one saved. The newest epochs are
-kept (`max_to_keep`), so a damaged newest one falls back to the one before.
+and the settings of the runs the state holds, written once orbax has committed the
+epoch. Orbax reads some damaged files without complaint (zeroed bytes inside a data
+file restore as wrong numbers), so a restore recomputes the checksums and refuses a
+state that differs from the one saved. The newest epochs are kept (`max_to_keep`), so
+a damaged newest one falls back to the one before.
 """
 
 from __future__ import annotations

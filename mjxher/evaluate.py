@@ -177,17 +177,14 @@ def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
             return _restore(run, epoch)
     # The last epoch by default: a damaged one gives way to the newest intact one, as a
     # resume does, and says so.
-    for newer in reversed(epochs):
+    for newer in reversed(epochs[1:]):
         try:
             with _quiet_orbax():
-                restored = _restore(run, newer)
+                return _restore(run, newer)
         except ConfigError as error:
-            if newer == epochs[0]:
-                raise
             print(f"note: {error}; using an older epoch", file=sys.stderr)
-            continue
-        return restored
-    raise AssertionError("unreachable: epochs is not empty")
+    with _quiet_orbax():
+        return _restore(run, epochs[0])
 
 
 def _restore(run: Run, epoch: int) -> RestoredPolicy:
