@@ -62,6 +62,16 @@ def snapshot(run_dir: Path) -> dict:
             if p.is_file() and p.name != ".lock"}  # fmt: skip
 
 
+def command(*args) -> tuple[int, str, str]:
+    """train.py ARGS in a subprocess, as a user runs it: exit code, stdout, stderr."""
+    done = subprocess.run(
+        [sys.executable, "train.py", *(os.fsencode(str(arg)) for arg in args)], cwd=ROOT,
+        capture_output=True, text=True, errors="replace", timeout=300,
+        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+    )  # fmt: skip
+    return done.returncode, done.stdout, done.stderr
+
+
 # Names and directories.
 
 
@@ -83,8 +93,8 @@ def test_names_that_leave_the_out_dir_are_refused(flag, name, tmp_path):
      (b"caf\xe9".decode("utf-8", "surrogateescape"), "is not valid UTF-8")],
 )  # fmt: skip
 def test_names_no_directory_can_have_are_refused_by_their_flag(flag, name, message, tmp_path):
-    command, _, option = flag.rpartition(" ")
-    code, _, err = cli(command or "quick", *TINY_FLAGS, "--out-dir", tmp_path, option, name)
+    verb, _, option = flag.rpartition(" ")
+    code, _, err = command(verb or "quick", *TINY_FLAGS, "--out-dir", tmp_path, option, name)
     line = one_error_line(err)
     assert code == 2 and line.startswith(f"error: {option} ") and message in line
     assert list(tmp_path.iterdir()) == []
@@ -93,12 +103,12 @@ def test_names_no_directory_can_have_are_refused_by_their_flag(flag, name, messa
 def test_a_run_and_a_sweep_refuse_each_others_directory(finished, tmp_path):
     (tmp_path / "sw").mkdir()
     (tmp_path / "sw" / "sweep.json").write_text('{"base": {}, "runs": []}')
-    code, _, err = cli("report", *TINY_FLAGS, "--out-dir", tmp_path, "--run-name", "sw")
+    code, _, err = command("report", *TINY_FLAGS, "--out-dir", tmp_path, "--run-name", "sw")
     assert code == 2 and "holds a sweep (sweep.json); choose another --run-name" in one_error_line(
         err
     )
     copy_of(finished, tmp_path)
-    code, _, err = cli("sweep", *TINY_FLAGS, "--out-dir", tmp_path, "--name", "copy")
+    code, _, err = command("sweep", *TINY_FLAGS, "--out-dir", tmp_path, "--name", "copy")
     assert (
         code == 2
         and "holds a single run (config.json); choose another --name" in one_error_line(err)
@@ -109,11 +119,13 @@ def test_a_run_and_a_sweep_refuse_each_others_directory(finished, tmp_path):
 def test_a_settings_file_that_is_not_mjxhers_is_one_error_line(finished, tmp_path, content):
     copy_of(finished, tmp_path)
     (tmp_path / "copy" / "config.json").write_text(content)
-    for command in (["quick", *TINY_FLAGS, "--out-dir", tmp_path, "--run-name", "copy"],
-                    ["eval", tmp_path / "copy"], ["export", tmp_path / "copy"]):  # fmt: skip
-        code, _, err = cli(*command)
+    before = snapshot(tmp_path / "copy")
+    for args in (["quick", *TINY_FLAGS, "--out-dir", tmp_path, "--run-name", "copy"],
+                 ["eval", tmp_path / "copy"], ["export", tmp_path / "copy"]):  # fmt: skip
+        code, _, err = command(*args)
         line = one_error_line(err)
         assert code == 2 and "config.json is not mjxher's config.json: it " in line, line
+    assert snapshot(tmp_path / "copy") == before
 
 
 @pytest.mark.parametrize("command", ["quick", "sweep"])
