@@ -26,6 +26,8 @@ from mjxher.her import RELABEL_MODES, RelabelMode
 
 HiddenDtype = Literal["float32", "bfloat16"]
 HIDDEN_DTYPES = get_args(HiddenDtype)
+WeightInit = Literal["lecun_normal", "glorot_uniform"]
+WEIGHT_INITS = get_args(WeightInit)
 
 
 class ConfigError(ValueError):
@@ -107,6 +109,9 @@ class TrainConfig:
     hidden_dtype: HiddenDtype = _setting("float32", PROGRAM)
     """Dtype of the hidden layers' matmuls and activations: float32, or bfloat16 for half
     their memory traffic. Parameters, output heads, losses and Adam stay float32."""
+    weight_init: WeightInit = "lecun_normal"
+    """Initial weights of every dense layer: Flax's default (LeCun normal), or Keras's
+    (Glorot uniform), which the report's networks had. Biases start at 0."""
     learning_rate: float = _setting(3e-4, TRACED)
     """Adam learning rate of actor, critics and alpha."""
     gamma: float = _setting(0.99, TRACED)
@@ -144,7 +149,8 @@ class TrainConfig:
             choices = ", ".join(her.STRATEGIES)
             raise ConfigError(f"--strategy {self.strategy!r} is unknown; choose one of {choices}")
         for name, choices in (("reward", REWARD_TYPES), ("relabel", RELABEL_MODES),
-                              ("control", CONTROLS), ("hidden_dtype", HIDDEN_DTYPES)):  # fmt: skip
+                              ("control", CONTROLS), ("hidden_dtype", HIDDEN_DTYPES),
+                              ("weight_init", WEIGHT_INITS)):  # fmt: skip
             if getattr(self, name) not in choices:
                 flag, value = name.replace("_", "-"), getattr(self, name)
                 raise ConfigError(

@@ -14,6 +14,12 @@ import jax.numpy as jnp
 # Plain floats: no module may touch a JAX backend at import (jax.distributed.initialize
 # must come first).
 SIGMA_MIN, SIGMA_MAX = math.exp(-20.0), math.exp(2.0)
+# Initial weights of every dense layer, by name: Flax's default, and Keras's (the
+# report's networks, Listing 3). Biases start at 0 in both.
+KERNEL_INITS = {
+    "lecun_normal": nn.initializers.lecun_normal(),
+    "glorot_uniform": nn.initializers.glorot_uniform(),
+}
 
 
 class MLP(nn.Module):
@@ -21,11 +27,14 @@ class MLP(nn.Module):
 
     hidden_sizes: Sequence[int]
     dtype: jnp.dtype = jnp.float32
+    kernel_init: str = "lecun_normal"
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for size in self.hidden_sizes:
-            x = nn.relu(nn.Dense(size, dtype=self.dtype)(x))
+            x = nn.relu(
+                nn.Dense(size, dtype=self.dtype, kernel_init=KERNEL_INITS[self.kernel_init])(x)
+            )
         # The heads that follow compute in float32 from here (params float32).
         return x.astype(jnp.float32)
 
@@ -36,12 +45,14 @@ class Actor(nn.Module):
     action_size: int
     hidden_sizes: Sequence[int] = (256, 256, 256)
     dtype: jnp.dtype = jnp.float32
+    kernel_init: str = "lecun_normal"
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-        x = MLP(self.hidden_sizes, self.dtype)(obs)
-        mu = nn.Dense(self.action_size, name="mu")(x)
-        sigma = nn.softplus(nn.Dense(self.action_size, name="sigma")(x))
+        x = MLP(self.hidden_sizes, self.dtype, self.kernel_init)(obs)
+        init = KERNEL_INITS[self.kernel_init]
+        mu = nn.Dense(self.action_size, name="mu", kernel_init=init)(x)
+        sigma = nn.softplus(nn.Dense(self.action_size, name="sigma", kernel_init=init)(x))
         return mu, jnp.clip(sigma, SIGMA_MIN, SIGMA_MAX)
 
 
@@ -50,11 +61,13 @@ class Critic(nn.Module):
 
     hidden_sizes: Sequence[int] = (256, 256, 256)
     dtype: jnp.dtype = jnp.float32
+    kernel_init: str = "lecun_normal"
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
-        x = MLP(self.hidden_sizes, self.dtype)(jnp.concatenate([obs, action], axis=-1))
-        return nn.Dense(1)(x)[..., 0]
+        inputs = jnp.concatenate([obs, action], axis=-1)
+        x = MLP(self.hidden_sizes, self.dtype, self.kernel_init)(inputs)
+        return nn.Dense(1, kernel_init=KERNEL_INITS[self.kernel_init])(x)[..., 0]
 
 
 class TwinCritic(nn.Module):
@@ -62,6 +75,7 @@ class TwinCritic(nn.Module):
 
     hidden_sizes: Sequence[int] = (256, 256, 256)
     dtype: jnp.dtype = jnp.float32
+    kernel_init: str = "lecun_normal"
     num_critics: int = 2
 
     @nn.compact
@@ -74,4 +88,4 @@ class TwinCritic(nn.Module):
             out_axes=0,
             axis_size=self.num_critics,
         )
-        return ensemble(self.hidden_sizes, self.dtype)(obs, action)  # [num_critics, ...]
+        return ensemble(self.hidden_sizes, self.dtype, self.kernel_init)(obs, action)  # [n, ...]

@@ -48,17 +48,19 @@ class SAC:
     action_size: int
     hidden_sizes: tuple[int, ...] = (256, 256, 256)
     hidden_dtype: str = "float32"
+    weight_init: str = "lecun_normal"
     learn_alpha: bool = False
     target_entropy: float | None = None
     normalize_observations: bool = True
 
     @property
     def actor(self) -> Actor:
-        return Actor(self.action_size, self.hidden_sizes, jnp.dtype(self.hidden_dtype))
+        return Actor(self.action_size, self.hidden_sizes, jnp.dtype(self.hidden_dtype),
+                     self.weight_init)  # fmt: skip
 
     @property
     def critic(self) -> TwinCritic:
-        return TwinCritic(self.hidden_sizes, jnp.dtype(self.hidden_dtype))
+        return TwinCritic(self.hidden_sizes, jnp.dtype(self.hidden_dtype), self.weight_init)
 
     def init(self, key: jax.Array, hp: HParams) -> SACState:
         actor_key, critic_key = jax.random.split(key)

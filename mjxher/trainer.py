@@ -43,6 +43,7 @@ class Trainer:
             action_size=self.env.action_size,
             hidden_sizes=tuple(config.hidden_sizes),
             hidden_dtype=config.hidden_dtype,
+            weight_init=config.weight_init,
             learn_alpha=config.learn_alpha,
             target_entropy=config.target_entropy,
             normalize_observations=config.normalize_observations,

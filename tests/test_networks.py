@@ -60,3 +60,17 @@ def test_a_bfloat16_run_trains_through_the_whole_trainer(tmp_path):
     assert len(metrics) == 1 and summary["status"] == "finished"
     for name in ("critic_loss", "actor_loss", "q_mean", "entropy"):
         assert np.isfinite(metrics[0][name]), name
+
+
+def test_glorot_uniform_init_is_keras_dense_default():
+    """The report's networks (Keras Dense): weights U(+-sqrt(6 / (fan_in + fan_out))),
+    biases 0; the default stays Flax's LeCun normal (std 1 / sqrt(fan_in))."""
+    obs = jnp.zeros((1, 10))
+    glorot = Actor(2, (256, 256), kernel_init="glorot_uniform").init(jax.random.PRNGKey(0), obs)
+    lecun = Actor(2, (256, 256)).init(jax.random.PRNGKey(0), obs)
+    first = glorot["params"]["MLP_0"]["Dense_0"]["kernel"]  # 10 -> 256
+    bound = np.sqrt(6 / (10 + 256))
+    assert np.abs(first).max() <= bound and np.abs(first).max() > 0.95 * bound
+    assert np.all(glorot["params"]["MLP_0"]["Dense_0"]["bias"] == 0)
+    np.testing.assert_allclose(np.std(lecun["params"]["MLP_0"]["Dense_0"]["kernel"]),
+                               1 / np.sqrt(10), rtol=0.1)  # fmt: skip
