@@ -2,7 +2,7 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: object-train, object-solver, object-push, object-pick-and-place, object-slide,
-# object-envstep, kstudy-push, experiments, exp-reacher, exp-panda, exp-k, kablation,
+# object-envstep, kstudy-push, experiments, exp-reacher, exp-panda, exp-init, exp-k, kablation,
 # panda, panda-analytic, scaling, analytic, envstep, flags, train-flags, precision,
 # mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
@@ -133,6 +133,12 @@ case $step in
     experiments "${EXP_REACHER[@]}" ;;
   exp-panda)  # experiment 1: MJX Panda reach, HER sparse / SAC sparse / SAC dense, both variants
     experiments "${EXP_PANDA[@]}" ;;
+  exp-init)  # experiment 2's report variant with the report's initial weights (Keras's
+    # Glorot uniform), beside Flax's default: is the init why ours learns later?
+    experiments "exp2_reacher_report-future-glorot experiments/exp2_reacher_report.toml \
+      --grid strategy=future --weight-init glorot_uniform" \
+      "exp2_reacher_report-kfinal-glorot experiments/exp2_reacher_report.toml \
+      --grid strategy=kfinal --weight-init glorot_uniform" ;;
   exp-k)  # experiment 3: k final and future, k in 1..16, 10 seeds, closed-form Reacher
     experiments "exp3_k_study experiments/exp3_k_study.toml" ;;
   kablation)  # 5 strategies x 4 k x 5 seeds, the report's protocol, one program;
