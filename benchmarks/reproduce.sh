@@ -239,7 +239,7 @@ case $step in
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
     for each in object-train object-solver object-push object-pick-and-place object-slide \
-      object-envstep kstudy-push experiments exp-reacher exp-panda exp-k kablation panda \
+      object-envstep kstudy-push experiments exp-reacher exp-panda exp-init exp-k kablation panda \
       panda-analytic scaling analytic envstep flags train-flags precision mjx-epoch kernels \
       brax-sac brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
