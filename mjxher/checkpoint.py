@@ -125,17 +125,28 @@ def leaf_names(tree) -> list[str]:
     return ["/".join(name(entry) for entry in path) for path, _ in paths]
 
 
+def saved_fingerprint(path: Path) -> dict | None:
+    """The fingerprint.json of the checkpoint at `path` (an epoch's folder): checksums,
+    leaf names and settings; None where it was never written (saved before fingerprints,
+    or stopped before writing it); a `RunError` when it cannot be read."""
+    file = path / FINGERPRINT
+    try:
+        saved = json.loads(file.read_text())
+        if not isinstance(saved, dict) or "checksums" not in saved:
+            raise ValueError("no checksums")
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as error:
+        raise RunError(f"{file} cannot be read: {short_cause(error)}") from None
+    return saved
+
+
 def check_part(path: Path, part) -> None:
     """Refuse (`RunError`) a part of a saved state, restored on its own (`part`: nested
     dicts of some of its leaves), whose checksums differ from the ones saved at `path`,
     a checkpoint's epoch folder. Checkpoints saved without leaf names are not checked."""
-    try:
-        saved = json.loads((path / FINGERPRINT).read_text())
-    except FileNotFoundError:
-        return
-    except (OSError, ValueError) as error:
-        raise RunError(f"{path / FINGERPRINT} cannot be read: {short_cause(error)}") from None
-    if not isinstance(saved, dict) or "leaves" not in saved:
+    saved = saved_fingerprint(path)
+    if saved is None or "leaves" not in saved:
         return
     by_name = dict(zip(saved["leaves"], saved["checksums"], strict=True))
     names = leaf_names(part)
@@ -225,19 +236,10 @@ class Checkpointer:
         except Exception as error:  # orbax and TensorStore raise plain exceptions
             _quiet_after_failure()
             raise RunError(f"{path} cannot be read: {short_cause(error)}") from None
-        expected = self._saved_fingerprint(step)
-        if expected is not None and fingerprint(state) != expected:
+        saved = saved_fingerprint(path)
+        if saved is not None and fingerprint(state) != saved["checksums"]:
             raise RunError(f"{path} differs from what was saved (its checksums do not match)")
         return state
-
-    def _saved_fingerprint(self, step: int) -> list | None:
-        path = self.directory / str(step) / FINGERPRINT
-        try:
-            return json.loads(path.read_text())["checksums"]
-        except FileNotFoundError:
-            return None  # saved before fingerprints, or stopped before writing it
-        except (OSError, ValueError, KeyError, TypeError) as error:
-            raise RunError(f"{path} cannot be read: {short_cause(error)}") from None
 
     def restore_newest(self, like, at_most: int | None = None) -> Restored | None:
         """The newest epoch (at most `at_most`) that restores whole, with the newer ones
@@ -259,8 +261,7 @@ class Checkpointer:
     def _refuse_other_settings(self, step: int) -> None:
         """A `ConfigError` when epoch `step` was trained with other settings than
         `configs` (whatever config.json says: the checkpoint is what training resumes)."""
-        path = self.directory / str(step) / FINGERPRINT
-        saved = json.loads(path.read_text()).get("settings") if path.exists() else None
+        saved = (saved_fingerprint(self.directory / str(step)) or {}).get("settings")
         if self.configs is None or saved is None:
             return  # saved before checkpoints carried their settings
         differences = []

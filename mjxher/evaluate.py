@@ -26,7 +26,7 @@ import tyro
 from mjxher import normalizer
 from mjxher.config import ConfigError, TrainConfig
 from mjxher.grid import group_runs
-from mjxher.rundir import config_from_json
+from mjxher.rundir import config_from_json, read_json
 
 if TYPE_CHECKING:
     from mjxher.sac import SACState
@@ -46,15 +46,9 @@ class Run:
     index: int | None = None  # its index in the sweep
 
 
-def _read_json(path: Path) -> dict:
-    from mjxher.rundir import read_json
-
-    return read_json(path, hint="")
-
-
 def sweep_runs(sweep_dir: Path) -> list[Run]:
     """Every run of a sweep directory, with its program's checkpoints and its position."""
-    saved = _read_json(sweep_dir / "sweep.json")
+    saved = read_json(sweep_dir / "sweep.json", hint="")
     base = config_from_json(saved["base"])
     configs = [dataclasses.replace(base, **settings) for settings in saved["runs"]]
     runs = [None] * len(configs)
@@ -88,7 +82,7 @@ def find_run(run_dir: Path, run: int | None = None) -> Run:
                           "directory (sweep.json)")  # fmt: skip
     if run is not None:
         raise ConfigError(f"--run applies to sweep directories; {run_dir} is a single run")
-    config = config_from_json(_read_json(run_dir / "config.json"))
+    config = config_from_json(read_json(run_dir / "config.json", hint=""))
     return Run(config=config, checkpoints=run_dir / "checkpoints", label=str(run_dir))
 
 

@@ -129,6 +129,7 @@ def test_c_mujoco_replays_mjx_episodes(env, scripted):
     first exceeds 5 mm the arm's stays below 1.2 mm (measured with AVX-512 and with AVX2),
     and that point comes only after the cube was moved."""
     obs0, obs, actions = scripted
+    ee_max, cube_end = [], []  # the whole-episode gaps docs/VERSIONS.md quotes
     for i in pushing_episodes(scripted, 16):
         qpos = np.concatenate([NEUTRAL, obs0[i, OBJECT], [1.0, 0, 0, 0]])
         c = c_episode(env, qpos, obs0[i, 18:21], actions[i])[1:]
@@ -142,6 +143,13 @@ def test_c_mujoco_replays_mjx_episodes(env, scripted):
         )
         assert np.argmax(moved) < parted  # at rest, the cube stays where MJX has it
         assert ee[:parted].max() < 2e-3
+        ee_max.append(ee.max())
+        cube_end.append(cube[-1])
+    over = sum(gap > 5e-3 for gap in ee_max)
+    print(
+        f"whole episodes: ee gap median {np.median(ee_max):.2e} m, max {max(ee_max):.2e} m, "
+        f"{over} of 16 over 5 mm; cube end gap max {max(cube_end):.3f} m"
+    )
 
 
 @pytest.fixture(scope="module")

@@ -96,6 +96,8 @@ def saturated_summary(ee: np.ndarray) -> dict:
         "step_m": np.round(moved, 6).tolist(),
         "max_step_m": float(np.nanmax(moved)) if np.isfinite(moved).any() else float("nan"),
         "any_nan": bool(not np.isfinite(moved).all()),
+        "lowest_z_m": np.round(ee[:, :, 2].min(axis=1), 4).tolist(),
+        "end_m": np.round(ee[:, -1], 4).tolist(),
     }
 
 
@@ -273,6 +275,9 @@ def print_table(result: dict) -> None:
     for name, r in result["envs"].items():
         for action, steps in zip(r["saturated"]["actions"], r["saturated"]["step_m"], strict=True):
             print(f"{name} {action}: " + " ".join(f"{s:.3f}" for s in steps[:12]) + " ...")
+        for action, low, end in zip(r["saturated"]["actions"], r["saturated"]["lowest_z_m"],
+                                    r["saturated"]["end_m"], strict=True):  # fmt: skip
+            print(f"{name} {action}: lowest z {low:.4f} m, ends at {end}")
         if "replay_of_panda_gym_states" in r:
             rep = r["replay_of_panda_gym_states"]
             difference = rep["displacement_difference_m"]["median"]
