@@ -16,7 +16,7 @@ import sys
 from typing import Annotated
 
 # Run as a script, Ctrl-C and SIGTERM are noted from here on, before the imports below
-# (seconds): main() then stops cleanly (mjxher.signals.EARLY).
+# (seconds): main() then stops cleanly (mjxher.host.signals.EARLY).
 _early_signals: list[int] | None = None
 if __name__ == "__main__":
     _early_signals = []
@@ -29,16 +29,21 @@ if sys.platform == "linux" and not (os.environ.get("DISPLAY") or os.environ.get(
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 # ruff: noqa: E402
+from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+use_classic_cpu_emitters()  # before XLA starts
+
 import tyro
 
-from mjxher import compile_cache, signals
-from mjxher.config import ConfigError, TrainConfig
-from mjxher.evaluate import EvalConfig
-from mjxher.experiment_file import expand_experiment_files
-from mjxher.export import ExportConfig
-from mjxher.grid import SweepConfig
-from mjxher.plot import PlotConfig
-from mjxher.presets import QUICK, REPORT
+from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.host import compile_cache, signals
+from mjxher.host.experiment_file import expand_experiment_files
+from mjxher.host.grid import SweepConfig
+from mjxher.host.orbax_quiet import drop_closed_loop_reports
+from mjxher.host.presets import QUICK, REPORT
+from mjxher.trained.evaluate import EvalConfig
+from mjxher.trained.export import ExportConfig
+from mjxher.trained.plot import PlotConfig
 
 Command = (
     Annotated[
@@ -90,7 +95,7 @@ Command = (
         tyro.conf.subcommand(
             "export",
             description="A trained run's policy as plain arrays with its input layout, for "
-            "mjxher.policy's NumPy forward pass (`export RUN_DIR --out policy.npz`).",
+            "mjxher.trained.policy's NumPy forward pass (`export RUN_DIR --out policy.npz`).",
         ),
     ]
 )
@@ -101,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
         argv = ["quick", *argv]  # `train.py --epochs 5` means the default subcommand
     given = list(argv)  # as typed: the command a stopped run prints to resume it
-    from mjxher.rundir import EXIT_CODES, RunError, resume_command
+    from mjxher.host.rundir import EXIT_CODES, RunError, resume_command
 
     if _early_signals is not None and _take_over_early_signals(argv):
         return _stopped(signals.EARLY[0])
@@ -113,24 +118,24 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
     compile_cache.enable()
+    drop_closed_loop_reports()  # the process's exception hooks: this entry point's to set
     try:
         if isinstance(config, PlotConfig):
-            from mjxher.plot import plot
+            from mjxher.trained.plot import plot
 
             print(f"wrote {plot(config)}")
             return 0
         if isinstance(config, EvalConfig):
-            from mjxher.evaluate import main as eval_main
+            from mjxher.trained.evaluate import main as eval_main
 
             return eval_main(config)
         if isinstance(config, ExportConfig):
-            from mjxher.export import main as export_main
+            from mjxher.trained.export import main as export_main
 
             return export_main(config)
         if isinstance(config, SweepConfig):
             return sweep_main(config, given)
-        config.validate()
-        from mjxher.run import train
+        from mjxher.host.run import train  # which validates the settings first
 
         summary = train(config)
     except ConfigError as error:
@@ -157,9 +162,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
-    from mjxher.grid import expand, parse_grid
-    from mjxher.rundir import EXIT_CODES, RunError, resume_command
-    from mjxher.sweep import run_sweep
+    from mjxher.host.grid import expand, parse_grid
+    from mjxher.host.rundir import EXIT_CODES, RunError, resume_command
+    from mjxher.host.sweep import run_sweep
 
     expand(sweep)  # every run validated before anything is compiled
     if sweep.distributed:
@@ -203,7 +208,7 @@ def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
 
 
 def _take_over_early_signals(argv: list[str]) -> bool:
-    """Hand the signals noted since the first line to mjxher.signals: a training command
+    """Hand the signals noted since the first line to mjxher.host.signals: a training command
     keeps noting them until its run takes them over; the tools get Python's usual
     KeyboardInterrupt back. Whether one came already."""
     signals.EARLY.extend(_early_signals)

@@ -21,7 +21,7 @@ import numpy as np
 import tyro
 
 from benchmarks.common import write_results
-from mjxher.provenance import provenance
+from mjxher.host.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,4 +99,7 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

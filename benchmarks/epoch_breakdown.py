@@ -21,10 +21,10 @@ import jax.numpy as jnp
 import tyro
 
 from benchmarks.common import time_compiled, write_results
-from mjxher.config import TrainConfig
-from mjxher.provenance import provenance
-from mjxher.rollout import rollout
-from mjxher.trainer import Trainer, distinct_buffers
+from mjxher.core.config import TrainConfig
+from mjxher.core.rollout import rollout
+from mjxher.core.trainer import Trainer, distinct_buffers
+from mjxher.host.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,4 +140,7 @@ def _cost(compiled) -> dict:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

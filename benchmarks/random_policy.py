@@ -16,8 +16,8 @@ import jax
 import tyro
 
 from envs import make_env
-from mjxher.provenance import provenance
-from mjxher.rollout import episode_metrics, rollout
+from mjxher.core.rollout import episode_metrics, rollout
+from mjxher.host.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,4 +59,7 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

@@ -25,7 +25,7 @@ import tyro
 from mujoco import mjx
 
 from envs import make_env
-from mjxher.provenance import provenance
+from mjxher.host.provenance import provenance
 
 NO_LAUNCH = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast", "while",
              "conditional", "call", "after-all", "partition-id", "replica-id"}  # fmt: skip
@@ -143,4 +143,7 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import tyro
 
-from mjxher.sweep_tables import read_rows, summarize_setups
+from mjxher.host.sweep_tables import read_rows, summarize_setups
 
 SUMMARY_METRICS = ["seeds", "final_success_mean", "final_success_min", "final_success_max",
                    "best_success_mean", "first_epoch_90_mean", "seeds_reaching_90"]  # fmt: skip

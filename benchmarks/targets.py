@@ -16,8 +16,8 @@ from pathlib import Path
 
 import tyro
 
-from mjxher.config import TrainConfig
-from mjxher.rundir import read_history, summarize
+from mjxher.core.config import TrainConfig
+from mjxher.host.rundir import read_history, summarize
 
 REPORT_RUN_S = 60.0  # training seconds of one report-protocol run ...
 REPORT_EPOCHS = TrainConfig().epochs  # ... of the report's 40 epochs
@@ -145,4 +145,7 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

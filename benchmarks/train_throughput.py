@@ -18,10 +18,10 @@ import jax
 import tyro
 
 from benchmarks.common import peak_memory_bytes, write_results
-from mjxher.config import TrainConfig
-from mjxher.grid import SweepConfig, expand
-from mjxher.provenance import provenance
-from mjxher.sweep import SweepProgram
+from mjxher.core.config import TrainConfig
+from mjxher.host.grid import SweepConfig, expand
+from mjxher.host.programs import SweepProgram
+from mjxher.host.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,4 +95,7 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

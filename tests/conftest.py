@@ -5,8 +5,10 @@ import time
 
 import pytest
 
-import mjxher  # noqa: F401  (sets the XLA CPU flags before jax starts)
 from envs import make_env
+from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+use_classic_cpu_emitters()  # before XLA starts; test subprocesses inherit it
 
 
 @pytest.fixture(scope="session")

@@ -22,8 +22,8 @@ from benchmarks.sweep_markdown import Args
 from benchmarks.sweep_markdown import main as sweep_markdown
 from benchmarks.targets import Args as TargetsArgs
 from benchmarks.targets import main as targets_main
-from mjxher.config import TrainConfig
-from mjxher.sweep_tables import write_csv
+from mjxher.core.config import TrainConfig
+from mjxher.host.sweep_tables import write_csv
 
 
 def test_kernel_count_finds_loops_and_their_trip_counts():

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjxher.buffer import EpisodeBuffer
+from mjxher.core.buffer import EpisodeBuffer
 
 
 def episodes(first_id, count, T=4):

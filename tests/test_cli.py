@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from protocols import cli
 
-from mjxher.config import TrainConfig
+from mjxher.core.config import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 

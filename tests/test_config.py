@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import pytest
 
 from envs import ENV_NAMES, make_env
-from mjxher import grid
-from mjxher.config import PROGRAM, TRACED, ConfigError, HParams, TrainConfig, settings_of_role
-from mjxher.grid import SweepConfig, expand, parse_grid, static_key
-from mjxher.presets import QUICK, REPORT
-from mjxher.trainer import Trainer
+from mjxher.core.config import PROGRAM, TRACED, ConfigError, HParams, TrainConfig, settings_of_role
+from mjxher.core.trainer import Trainer
+from mjxher.host import grid
+from mjxher.host.grid import SweepConfig, expand, parse_grid, static_key
+from mjxher.host.presets import QUICK, REPORT
 
 TINY = dict(env="reacher-analytic", cycles=2, episodes=2, updates=2, eval_episodes=4,
             batch_size=32, buffer_capacity=2000, hidden_sizes=(32, 32))  # fmt: skip

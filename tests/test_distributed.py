@@ -12,9 +12,9 @@ import numpy as np
 from fresh_process import ROOT
 from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS
 
-from mjxher.grid import SweepConfig
-from mjxher.sweep import run_sweep
-from mjxher.sweep_tables import read_rows
+from mjxher.host.grid import SweepConfig
+from mjxher.host.sweep import run_sweep
+from mjxher.host.sweep_tables import read_rows
 
 # The suite's tiny closed-form protocol; three runs over two processes of one CPU device
 # each: one padding run, so that each process holds two runs. In one process this is

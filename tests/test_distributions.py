@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxher.distributions import sample_squashed, squashed_log_prob
+from mjxher.core.distributions import sample_squashed, squashed_log_prob
 
 
 def reference_log_prob(u, mu, sigma):

@@ -19,14 +19,14 @@ import pytest
 from protocols import cli, one_error_line
 
 from mjxher import TrainConfig, Trainer
-from mjxher.evaluate import EvalConfig, find_run, restore_policy, saved_epochs
-from mjxher.evaluate import main as eval_main
-from mjxher.export import ExportConfig
-from mjxher.export import main as export_main
-from mjxher.grid import SweepConfig
-from mjxher.policy import NumpyPolicy
-from mjxher.run import train
-from mjxher.sweep import run_sweep
+from mjxher.host.grid import SweepConfig
+from mjxher.host.run import train
+from mjxher.host.sweep import run_sweep
+from mjxher.trained.evaluate import EvalConfig, find_run, restore_policy, saved_epochs
+from mjxher.trained.evaluate import main as eval_main
+from mjxher.trained.export import ExportConfig
+from mjxher.trained.export import main as export_main
+from mjxher.trained.policy import NumpyPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = TrainConfig(

@@ -5,9 +5,9 @@ from pathlib import Path
 import pytest
 import tyro
 
-from mjxher.config import ConfigError
-from mjxher.experiment_file import expand_experiment_files
-from mjxher.grid import SweepConfig
+from mjxher.core.config import ConfigError
+from mjxher.host.experiment_file import expand_experiment_files
+from mjxher.host.grid import SweepConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""The NumPy policy of `mjxher.policy` against the JAX actor it was exported from, and the
+"""The NumPy policy of `mjxher.trained.policy` against the JAX actor it was exported from, and the
 layout written beside it against the envs' own goal methods."""
 
 import json
@@ -11,15 +11,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjxher import normalizer
-from mjxher.config import TrainConfig
-from mjxher.export import numpy_policy, observation_layout
-from mjxher.policy import NumpyPolicy
-from mjxher.sac import SAC, SACState
+from mjxher.core import normalizer
+from mjxher.core.config import TrainConfig
+from mjxher.core.sac import SAC, SACState
+from mjxher.trained.export import numpy_policy, observation_layout
+from mjxher.trained.policy import NumpyPolicy
 
 REFERENCE = Path(__file__).parent / "reference"
 EXPORTED = sorted(REFERENCE.glob("exported_*.npz"))
-POLICY_FILE = Path(__file__).resolve().parents[1] / "mjxher" / "policy.py"
+POLICY_FILE = Path(__file__).resolve().parents[1] / "mjxher" / "trained" / "policy.py"
 
 
 def jax_actor(policy: NumpyPolicy):
@@ -119,7 +119,7 @@ def test_a_file_that_is_not_a_policy_is_refused(tmp_path):
 
 
 def test_the_policy_file_runs_where_jax_is_not_installed():
-    """mjxher/policy.py alone, in a process where importing jax fails."""
+    """mjxher/trained/policy.py alone, in a process where importing jax fails."""
     script = f"""
 import importlib.util, sys
 import numpy as np

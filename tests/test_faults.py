@@ -26,10 +26,10 @@ import pytest
 from protocols import CLI, ROOT, TINY, TINY_FLAGS, cli, one_error_line
 
 from mjxher import ConfigError
-from mjxher.checkpoint import Checkpointer
-from mjxher.lock import DirectoryLock
-from mjxher.run import train
-from mjxher.rundir import read_history
+from mjxher.host.checkpoint import Checkpointer
+from mjxher.host.lock import DirectoryLock
+from mjxher.host.run import train
+from mjxher.host.rundir import read_history
 
 SINGLE = dataclasses.replace(TINY, epochs=2, checkpoint=True)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
@@ -458,8 +458,9 @@ def test_a_second_process_is_refused_until_the_first_ends_even_by_kill_9(finishe
     run_dir = tmp_path / "copy"
     with DirectoryLock(run_dir), pytest.raises(ConfigError, match=f"pid {os.getpid()}"):
         train(config, print_fn=quiet, tensorboard=False)
-    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, ROOT / "mjxher" / "lock.py",
-                               run_dir], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    lock_module = ROOT / "mjxher" / "host" / "lock.py"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, lock_module, run_dir],
+                              stdout=subprocess.PIPE, text=True)  # fmt: skip
     try:
         assert holder.stdout.readline() == "locked\n"
         before = snapshot(run_dir)
@@ -490,15 +491,15 @@ def test_a_diverged_run_stops_and_names_the_epoch_and_the_quantities(tmp_path):
 
 
 def test_a_run_that_diverges_later_keeps_its_last_good_checkpoint(monkeypatch, tmp_path):
-    import mjxher.run
+    import mjxher.host.run
 
-    real, calls = mjxher.run.finite_state, []
+    real, calls = mjxher.host.run.finite_state, []
 
     def finite_until_epoch_2(sac_state):
         calls.append(1)
         return real(sac_state) & (len(calls) < 2)
 
-    monkeypatch.setattr(mjxher.run, "finite_state", finite_until_epoch_2)
+    monkeypatch.setattr(mjxher.host.run, "finite_state", finite_until_epoch_2)
     config = dataclasses.replace(SINGLE, epochs=3, out_dir=tmp_path, run_name="late")
     summary = train(config, print_fn=quiet, tensorboard=False)
     assert summary["status"] == "diverged" and summary["epochs_done"] == 1

@@ -14,7 +14,7 @@ import gymnasium
 import numpy as np
 import pytest
 
-from mjxher.policy import NumpyPolicy
+from mjxher.trained.policy import NumpyPolicy
 from tools.gym_transfer import SparseGoalReacher, compare
 
 REFERENCE = Path(__file__).parent / "reference"

@@ -5,9 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjxher import her
-from mjxher.buffer import EpisodeBuffer
-from mjxher.relabel import sample_transitions, store_episodes
+from mjxher.core import her
+from mjxher.core.buffer import EpisodeBuffer
+from mjxher.core.relabel import sample_transitions, store_episodes
 
 T = 5
 THRESHOLD = 0.015
@@ -98,7 +98,7 @@ def test_relabelled_share_sample_mode(reacher, strategy, k):
 @pytest.mark.parametrize("strategy", ["future", "kfinal", "final", "episode", "random"])
 @pytest.mark.parametrize("k", [1, 4])
 def test_insert_mode_copies_and_share(reacher, strategy, k):
-    copies = her.insert_copies(strategy, k)
+    copies = her.effective_k(strategy, k)
     sid = her.strategy_id(strategy)
     buffer, state = filled_buffer(reacher, 23, max_episodes=10, strategy=sid, copies=copies)
     n = 20_000
@@ -146,7 +146,7 @@ def test_rewards_read_the_stored_next_achieved_goal(reacher, strategy, relabel):
     """Row by row, the reward is the env's reward for the achieved goal stored at (episode,
     t + 1) under the row's goal, and that goal is the stored desired goal at (episode, t) or
     an achieved goal of the episode that the strategy allows."""
-    copies = her.insert_copies(strategy, 4) if relabel == "insert" else 0
+    copies = her.effective_k(strategy, 4) if relabel == "insert" else 0
     buffer = EpisodeBuffer(6, T, 10, 2, 2, copies)
     obs, actions = indexed_episodes(6)
     sid = jnp.int32(her.strategy_id(strategy))

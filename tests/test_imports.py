@@ -36,8 +36,9 @@ def test_importing_every_module_and_train_py_starts_no_jax_backend():
     result = run_script(IMPORT_ALL, JAX_PLATFORMS="cpu")
     modules = result["modules"]
     # The walk found the packages' modules (a broken walk would pass vacuously).
-    for name in ("mjxher.sac", "mjxher.networks", "mjxher.sweep", "envs.reacher_analytic",
-                 "envs.panda", "benchmarks.common", "tools.object_tasks.slide"):  # fmt: skip
+    for name in ("mjxher.core.sac", "mjxher.core.networks", "mjxher.host.sweep",
+                 "mjxher.trained.plot", "envs.reacher_analytic", "envs.panda",
+                 "benchmarks.common", "tools.object_tasks.slide"):  # fmt: skip
         assert name in modules, name
     assert result["first_to_start_a_backend"] is None, result["first_to_start_a_backend"]
 
@@ -46,7 +47,7 @@ def test_the_settings_load_no_env_until_one_is_asked_for():
     """The registry imports an env's module on first use: reading the settings (and
     `--help`) loads neither the Panda's MJCF code nor the Reacher's."""
     loaded = run_script(
-        "import json, sys, mjxher.config, mjxher.grid\n"
+        "import json, sys, mjxher.core.config, mjxher.host.grid\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.startswith('envs'))))",
         JAX_PLATFORMS="cpu",
     )
@@ -101,3 +102,51 @@ def test_benchmarks_and_tools_import_the_library_never_the_tests():
             if "sys.path" in path.read_text():
                 offenders.append(f"{where}: sys.path")
     assert not offenders, offenders
+
+
+# mjxher's layers, each importing only itself and those before it (README's layout).
+LAYERS = ("core", "host", "trained")
+
+
+def test_the_library_layers_import_one_way():
+    """core -> envs; host -> core; trained -> host, core; envs -> nothing of mjxher."""
+    offenders = []
+    for path in sorted((ROOT / "mjxher").rglob("*.py")):
+        where = path.relative_to(ROOT)
+        layer = path.parent.name
+        allowed = LAYERS[: LAYERS.index(layer) + 1] if layer in LAYERS else LAYERS
+        for name in _imported_names(path):
+            parts = name.split(".")
+            if parts[0] != "mjxher" or path.name == "__init__.py" and layer == "mjxher":
+                continue
+            if len(parts) < 2 or parts[1] not in allowed:
+                offenders.append(f"{where}: {name}")
+    for path in sorted((ROOT / "envs").rglob("*.py")):
+        offenders += [f"{path.relative_to(ROOT)}: {name}" for name in _imported_names(path)
+                      if name.split(".")[0] == "mjxher"]  # fmt: skip
+    assert not offenders, offenders
+    assert {path.parent.name for path in (ROOT / "mjxher").glob("*/*.py")} == set(LAYERS)
+
+
+def test_plotting_and_export_load_neither_the_trainer_nor_the_envs():
+    loaded = run_script(
+        "import json, sys, mjxher.trained.plot, mjxher.trained.export\n"
+        "heavy = ('mjxher.core.trainer', 'mjxher.core.sac', 'mjxher.core.rollout',\n"
+        "         'envs.reacher', 'envs.panda')\n"
+        "print(json.dumps([name for name in heavy if name in sys.modules]))",
+        JAX_PLATFORMS="cpu",
+    )
+    assert loaded == [], loaded
+
+
+def test_importing_mjxher_changes_neither_xla_flags_nor_exception_hooks():
+    changed = run_script(
+        "import json, os, sys\n"
+        "before = (os.environ.get('XLA_FLAGS'), sys.excepthook, sys.unraisablehook)\n"
+        "import mjxher, mjxher.host.run, mjxher.host.sweep, mjxher.trained.evaluate\n"
+        "after = (os.environ.get('XLA_FLAGS'), sys.excepthook, sys.unraisablehook)\n"
+        "print(json.dumps([i for i, (a, b) in enumerate(zip(before, after)) if a != b]))",
+        JAX_PLATFORMS="cpu",
+        XLA_FLAGS="",
+    )
+    assert changed == [], changed

@@ -8,8 +8,8 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from mjxher import TrainConfig
-from mjxher.networks import Actor, TwinCritic
-from mjxher.run import train
+from mjxher.core.networks import Actor, TwinCritic
+from mjxher.host.run import train
 
 
 def test_bfloat16_hidden_layers_keep_float32_params_and_outputs_close_to_float32():

@@ -17,7 +17,7 @@ pytest.importorskip("pybullet")
 pytest.importorskip("panda_gym")
 
 from envs import make_env  # noqa: E402
-from mjxher.policy import NumpyPolicy  # noqa: E402
+from mjxher.trained.policy import NumpyPolicy  # noqa: E402
 from tools.panda_gym_transfer import (  # noqa: E402
     Args,
     PandaGym,

@@ -13,7 +13,7 @@ import pytest
 from protocols import TINY
 
 from mjxher import TrainConfig
-from mjxher.run import train
+from mjxher.host.run import train
 
 
 @pytest.mark.slow  # about 6 minutes on 2 busy cores; test_training learns the Reacher in CI

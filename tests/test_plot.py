@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjxher.config import ConfigError
-from mjxher.logger import MetricsWriter
-from mjxher.plot import (
+from mjxher.core.config import ConfigError
+from mjxher.host.logger import MetricsWriter
+from mjxher.trained.plot import (
     PlotConfig,
     ablation,
     draw_ablation,

@@ -2,7 +2,7 @@
 
 import subprocess
 
-from mjxher.provenance import commit
+from mjxher.host.provenance import commit
 
 
 def test_commit_is_marked_dirty_when_tracked_files_differ_from_head(tmp_path, monkeypatch):

@@ -5,7 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from mjxher.presets import IMPROVEMENTS, QUICK, REPORT
+from mjxher.host.presets import IMPROVEMENTS, QUICK, REPORT
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -15,9 +15,9 @@ import numpy as np
 import optax
 import pytest
 
-from mjxher.config import TrainConfig
-from mjxher.relabel import Transition
-from mjxher.sac import SAC
+from mjxher.core.config import TrainConfig
+from mjxher.core.relabel import Transition
+from mjxher.core.sac import SAC
 
 OBS = 3  # states are one-hot
 ROWS = 256  # transitions per batch, in every test (one program shape)

@@ -20,11 +20,12 @@ from fresh_process import run_script
 from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS, cli
 
 from mjxher import ConfigError
-from mjxher.grid import SweepConfig, expand, group_runs
-from mjxher.lock import DirectoryLock
-from mjxher.run import train
-from mjxher.sweep import SweepProgram, run_sweep
-from mjxher.sweep_tables import read_rows
+from mjxher.host.grid import SweepConfig, expand, group_runs
+from mjxher.host.lock import DirectoryLock
+from mjxher.host.programs import SweepProgram
+from mjxher.host.run import train
+from mjxher.host.sweep import run_sweep
+from mjxher.host.sweep_tables import read_rows
 
 COMPARED = ["eval_success_rate", "eval_return", "eval_final_distance", "critic_loss",
             "actor_loss", "q_mean", "entropy", "train_success_rate"]  # fmt: skip
@@ -262,8 +263,8 @@ def test_a_diverging_run_is_marked_and_the_others_are_unharmed(tmp_path):
 SHARDED_SCRIPT = """
 import json, sys
 from mjxher import TrainConfig
-from mjxher.grid import SweepConfig
-from mjxher.sweep import run_sweep
+from mjxher.host.grid import SweepConfig
+from mjxher.host.sweep import run_sweep
 base = TrainConfig(**json.loads(sys.argv[1]), out_dir=sys.argv[2])
 sweep = SweepConfig(base=base, grid=tuple(json.loads(sys.argv[3])), devices=4, name="d4")
 print(json.dumps(run_sweep(sweep, print_fn=lambda *_: None)["rows"]))

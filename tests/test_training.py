@@ -12,7 +12,7 @@ import pytest
 from protocols import TINY
 
 from mjxher import TrainConfig, Trainer
-from mjxher.run import train
+from mjxher.host.run import train
 
 # A reduced protocol on the closed-form Reacher at the task's threshold (the env's
 # default, 1.5 cm): 120 cycles of 16 episodes in 6 epochs, with smaller networks and a

@@ -7,7 +7,7 @@ Reacher policies run in Gymnasium's own `Reacher-v5` (MuJoCo's C library, float6
 under the task's sparse goal (`SparseGoalReacher`: success when the fingertip is
 within the threshold of the target after the last step); Panda policies with ee
 control in panda-gym's `PandaReach-v3` (PyBullet), every episode run for all its
-steps. For each policy (the NumPy forward pass of `mjxher.policy`, in every
+steps. For each policy (the NumPy forward pass of `mjxher.trained.policy`, in every
 simulator) three sets of episodes:
 
 - ours: our env (the policy's, or `--ours-env`) from N resets drawn with `--seed`;
@@ -30,7 +30,7 @@ import gymnasium
 import numpy as np
 import tyro
 
-from mjxher.policy import NumpyPolicy
+from mjxher.trained.policy import NumpyPolicy
 
 
 class SparseGoalReacher(gymnasium.Wrapper):
@@ -220,7 +220,7 @@ COLUMNS = ("policy", "epoch", "ours_env", "episodes", "ours_success", "same_star
 
 
 def main(args: Args, print_fn=print) -> dict:
-    from mjxher.provenance import provenance
+    from mjxher.host.provenance import provenance
 
     rows = []
     for path in args.policies:
@@ -250,4 +250,7 @@ def main(args: Args, print_fn=print) -> dict:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

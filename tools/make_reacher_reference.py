@@ -112,7 +112,7 @@ def main(args: Args) -> None:
     import gymnasium as gym
     import mujoco
 
-    from mjxher.provenance import commit
+    from mjxher.host.provenance import commit
 
     if args.episodes_per_family < 1:
         fail("--episodes-per-family must be at least 1")

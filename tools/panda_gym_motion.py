@@ -31,7 +31,7 @@ import numpy as np
 import tyro
 
 from envs import make_env
-from mjxher.provenance import ROOT, provenance, versions
+from mjxher.host.provenance import ROOT, provenance, versions
 
 ENVS = ("panda-reach", "panda-reach-analytic")
 # The six saturated actions of (a): +x, -x, +y, -y, +z, -z.
@@ -290,4 +290,7 @@ def print_table(result: dict) -> None:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

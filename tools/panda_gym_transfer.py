@@ -3,7 +3,7 @@
     python tools/panda_gym_transfer.py weak.npz strong.npz --episodes 500
 
 Each policy (`train.py export`, ee control) acts through the NumPy forward pass of
-`mjxher.policy` in both simulators, every episode for all its 50 steps (PandaReach-v3
+`mjxher.trained.policy` in both simulators, every episode for all its 50 steps (PandaReach-v3
 would end at the first success; success here is the task's: the ee within the
 threshold of the goal after the last step, and "any step" is v3's own):
 
@@ -40,14 +40,14 @@ from pathlib import Path
 import numpy as np
 import tyro
 
-from mjxher.policy import NumpyPolicy  # first of mjxher: XLA's CPU flags before jax starts
+from mjxher.trained.policy import NumpyPolicy  # first of mjxher: XLA's CPU flags before jax starts
 
 TABLE_CLEARANCE = 0.03  # m: below this panda-gym's fingers touch its table (ours has none)
 PANDA_ENVS = ("panda-reach", "panda-reach-analytic")
 # The files that make these figures: their hashes go into the results, so that a run
 # from a tree whose Panda differs from its commit's can still be traced.
 SOURCES = ("envs/panda.py", "envs/panda_analytic.py", "envs/arm.py", "envs/assets/panda.xml",
-           "mjxher/policy.py", "tools/panda_gym_transfer.py")  # fmt: skip
+           "mjxher/trained/policy.py", "tools/panda_gym_transfer.py")  # fmt: skip
 
 
 def missing_panda_gym() -> str | None:
@@ -454,7 +454,7 @@ def main(args: Args, print_fn=print) -> int:
         policies.append(policy)
 
     from envs import make_env
-    from mjxher.provenance import provenance, versions
+    from mjxher.host.provenance import provenance, versions
 
     env = make_env(args.ours_env, control="ee", threshold=policies[0].layout["threshold"])
     sim = PandaGym(policies[0].layout["threshold"])
@@ -495,4 +495,7 @@ def main(args: Args, print_fn=print) -> int:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     sys.exit(main(tyro.cli(Args)))

@@ -10,21 +10,19 @@ a diverged epoch stops the run and is not saved.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
-from collections import OrderedDict
 from pathlib import Path
 
 import jax
 
-from mjxher.checkpoint import Checkpointer
-from mjxher.config import ConfigError, TrainConfig
-from mjxher.divergence import finite_state, nonfinite
-from mjxher.epochs import Epoch, run_epochs
-from mjxher.logger import MetricsWriter, rewrite_metrics
-from mjxher.provenance import provenance
-from mjxher.rundir import (
-    MAY_CHANGE_ON_RESUME,
+from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.host.checkpoint import Checkpointer
+from mjxher.host.divergence import finite_state, nonfinite
+from mjxher.host.epochs import Epoch, Owner, restore_program, train_program
+from mjxher.host.logger import MetricsWriter, rewrite_metrics
+from mjxher.host.programs import RunProgram
+from mjxher.host.provenance import provenance
+from mjxher.host.rundir import (
     RunError,
     check_name,
     config_to_json,
@@ -36,8 +34,7 @@ from mjxher.rundir import (
     summarize,
     write_json,
 )
-from mjxher.signals import DEFER, NOW, StopSignals
-from mjxher.trainer import Trainer, distinct_buffers
+from mjxher.host.signals import NOW, StopSignals
 
 __all__ = ["train"]
 
@@ -45,20 +42,6 @@ __all__ = ["train"]
 def default_run_name(config: TrainConfig) -> str:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return f"{config.env}-{config.strategy}-k{config.k}-seed{config.seed}-{stamp}"
-
-
-# Compiled programs of this process, by the settings that shape them: a run that a
-# Python session repeats or resumes (a seed's second call, a test's resume) skips
-# tracing and compiling. A few are kept; each holds its compiled code.
-_PROGRAMS: OrderedDict[str, tuple] = OrderedDict()
-PROGRAMS_KEPT = 4
-
-
-def _program_key(config: TrainConfig) -> str:
-    settings = config_to_json(config)
-    for name in (*MAY_CHANGE_ON_RESUME, "seed"):  # the seed enters as the key, an argument
-        settings.pop(name, None)
-    return json.dumps(settings, sort_keys=True)
 
 
 def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict:
@@ -94,36 +77,30 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
             f"another --run-name, or delete {run_dir} to start over"
         )
 
-    hp = config.hparams()
-    key = _program_key(config)
     with stop.mode(NOW):
-        if key in _PROGRAMS:
-            _PROGRAMS.move_to_end(key)
-            trainer, init, compiled = _PROGRAMS[key]
-        else:
-            trainer, compiled = Trainer(config), None
-            init = jax.jit(trainer.init)
-        state = distinct_buffers(init(jax.random.PRNGKey(config.seed), hp))
-    done = 0
-    with stop.mode(DEFER):  # restoring and rewriting files: a signal waits until they are done
-        restored = checkpointer.restore_newest(state, at_most=len(history))
-        if restored is not None:
-            if restored.state is None:
-                reasons = "; ".join(f"epoch {step}: {why}" for step, why in restored.skipped)
-                raise RunError(
-                    f"no checkpoint of {run_dir} can be restored ({reasons}); delete "
-                    f"{checkpointer.directory} and {run_dir / 'metrics.jsonl'} to start over"
-                )
-            for step, why in restored.skipped:
-                moved = checkpointer.set_aside(step)
-                print_fn(f"skipped the checkpoint of epoch {step} ({why}); moved it to {moved}")
-            state, done = restored.state, restored.step
-            history = history[:done]
+        program = RunProgram(config)
+    summary = {"status": "finished", "run_dir": str(run_dir), "compile_seconds": 0.0}
+
+    def resumed(done: int) -> None:
+        if done:
+            del history[done:]
             print_fn(f"resumed {run_dir} at epoch {done}")
         write_json(run_dir / "config.json", config_to_json(config))
         rewrite_metrics(run_dir, history)  # drops rows of epochs that no checkpoint holds
 
-    summary = {"status": "finished", "run_dir": str(run_dir), "compile_seconds": 0.0}
+    def compiling() -> None:
+        print_fn(f"compiling one epoch of {config.env} ({program.trainer.env.reward_type}, "
+                 f"{config.strategy}, k={config.k}, {config.relabel}) on "
+                 f"{jax.devices()[0].platform} ...")  # fmt: skip
+
+    def compiled(seconds: float) -> None:
+        summary["compile_seconds"] = seconds
+        print_fn(f"compiled in {seconds:.1f} s")
+
+    owner = Owner(str(run_dir), f"delete {checkpointer.directory} and "
+                  f"{run_dir / 'metrics.jsonl'} to start over", "", resumed, compiling,
+                  compiled)  # fmt: skip
+    state, done = restore_program(program, checkpointer, stop, owner, len(history), print_fn)
     writer = MetricsWriter(run_dir, tensorboard=tensorboard)
     diverged = {}
     steps_per_epoch = config.cycles * config.episodes * config.steps
@@ -148,23 +125,8 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
         return Epoch(commit)
 
     try:
-        if done < config.epochs:
-            with stop.mode(NOW):
-                print_fn(f"compiling one epoch of {config.env} ({trainer.env.reward_type}, "
-                         f"{config.strategy}, k={config.k}, {config.relabel}) on "
-                         f"{jax.devices()[0].platform} ...")  # fmt: skip
-                start = time.perf_counter()
-                if compiled is None:
-                    compiled = jax.jit(trainer.epoch, donate_argnums=0).lower(state, hp).compile()
-                    _PROGRAMS[key] = (trainer, init, compiled)
-                    while len(_PROGRAMS) > PROGRAMS_KEPT:
-                        _PROGRAMS.popitem(last=False)
-                summary["compile_seconds"] = time.perf_counter() - start
-                print_fn(f"compiled in {summary['compile_seconds']:.1f} s")
-            state, done, summary["status"] = run_epochs(
-                lambda state: compiled(state, hp), state, done, config.epochs, checkpointer,
-                stop, finish, print_fn,
-            )  # fmt: skip
+        _, _, summary["status"] = train_program(program, state, done, config.epochs, checkpointer,
+                                                stop, owner, finish, print_fn)  # fmt: skip
     except KeyboardInterrupt:  # stopped while compiling: a status like any other stop
         summary["status"] = stop.status
     except BaseException as error:

@@ -16,8 +16,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from mjxher.config import ConfigError, TrainConfig
-from mjxher.lock import DirectoryInUse, DirectoryLock
+from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.host.lock import DirectoryInUse, DirectoryLock
 
 # Settings that may differ between a stopped run and the command that resumes it: how
 # long it trains, how it keeps checkpoints, and where its directory is. Every other

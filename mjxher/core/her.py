@@ -30,6 +30,7 @@ Relabel modes.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Literal, get_args
 
 import jax
@@ -37,8 +38,11 @@ import jax.numpy as jnp
 
 STRATEGIES = ("none", "final", "kfinal", "future", "episode", "random")
 NONE, FINAL, KFINAL, FUTURE, EPISODE, RANDOM = range(len(STRATEGIES))
+# The k of the strategies that have none: `none` relabels nothing, and `final` relabels
+# as `kfinal` with k = 1 (one stored copy, or a hindsight goal for half the samples).
+FIXED_K = {"none": 0, "final": 1}
 # Strategies whose share of relabelled transitions (or count of copies) is set by k.
-STRATEGIES_WITH_K = ("kfinal", "future", "episode", "random")
+STRATEGIES_WITH_K = tuple(name for name in STRATEGIES if name not in FIXED_K)
 RelabelMode = Literal["sample", "insert"]
 RELABEL_MODES = get_args(RelabelMode)
 
@@ -50,17 +54,52 @@ def strategy_id(name: str) -> int:
     return STRATEGIES.index(name)
 
 
+def effective_k(strategy: str, k: int) -> int:
+    """The k a strategy relabels with: its own for none and final, else `k`."""
+    return FIXED_K.get(strategy, k)
+
+
 def relabel_probability(strategy: jax.Array, k: jax.Array) -> jax.Array:
-    """Share of sampled transitions that get a hindsight goal in `sample` mode."""
+    """Share of sampled transitions that get a hindsight goal in `sample` mode:
+    1 - 1/(1 + k), with each strategy's own k where it has one."""
     k = jnp.asarray(k, jnp.float32)
+    fixed = {STRATEGIES.index(name): 1.0 - 1.0 / (1.0 + value) for name, value in FIXED_K.items()}
     return jnp.select(
-        [strategy == NONE, strategy == FINAL], [0.0, 0.5], default=1.0 - 1.0 / (1.0 + k)
+        [strategy == index for index in fixed], list(fixed.values()), default=1.0 - 1.0 / (1.0 + k)
     )
 
 
-def insert_copies(strategy: str, k: int) -> int:
-    """Relabelled copies stored per transition in `insert` mode."""
-    return {"none": 0, "final": 1}.get(strategy, k)
+@dataclasses.dataclass(frozen=True)
+class Relabelling:
+    """How a run relabels, resolved once from its settings (`TrainConfig.relabelling`):
+    in insert mode the strategy and k are compiled in, in sample mode they are traced
+    (read from the run's `HParams`)."""
+
+    mode: RelabelMode
+    strategy: str
+    k: int
+
+    @property
+    def static(self) -> bool:
+        """Whether the strategy and k are compiled in (insert mode)."""
+        return self.mode == "insert"
+
+    @property
+    def copies(self) -> int:
+        """Relabelled copies stored per transition (0 unless relabelling at insertion)."""
+        return effective_k(self.strategy, self.k) if self.static else 0
+
+    def strategy_of(self, hp) -> jax.Array:
+        return jnp.int32(strategy_id(self.strategy)) if self.static else hp.strategy
+
+    def k_of(self, hp) -> jax.Array:
+        return jnp.float32(self.k) if self.static else hp.k
+
+    def probability(self, hp) -> jax.Array:
+        """The share of a batch's transitions that carry a hindsight goal."""
+        if self.static:
+            return jnp.float32(self.copies / (1 + self.copies))
+        return relabel_probability(hp.strategy, hp.k)
 
 
 def goal_time_index(key: jax.Array, strategy: jax.Array, t: jax.Array, T: int) -> jax.Array:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from mjxher.config import TrainConfig
+from mjxher.core.config import TrainConfig
 
 REPORT = TrainConfig(relabel="insert", normalize_observations=False)
 QUICK = TrainConfig(epochs=3, eval_episodes=200)

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import tyro
 
-from mjxher.config import ConfigError
-from mjxher.grid import STATIC, TRACED, parse_grid
-from mjxher.rundir import read_json
-from mjxher.sweep_tables import read_rows
+from mjxher.core.config import ConfigError
+from mjxher.host.grid import STATIC, TRACED, parse_grid
+from mjxher.host.rundir import read_json
+from mjxher.host.sweep_tables import read_rows
 
 SETTINGS = (*TRACED, *STATIC)
 

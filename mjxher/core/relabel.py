@@ -1,4 +1,4 @@
-"""Training batches from the episode buffer, with hindsight goals (see `mjxher.her`)."""
+"""Training batches from the episode buffer, with hindsight goals (see `mjxher.core.her`)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import jax
 import jax.numpy as jnp
 
 from envs.base import GoalEnv
-from mjxher import her
-from mjxher.buffer import EpisodeBuffer, EpisodeBufferState
+from mjxher.core import her
+from mjxher.core.buffer import EpisodeBuffer, EpisodeBufferState
 
 
 @flax.struct.dataclass

@@ -6,12 +6,12 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
-from mjxher import her, normalizer
-from mjxher.buffer import EpisodeBuffer, EpisodeBufferState
-from mjxher.config import HParams, TrainConfig
-from mjxher.relabel import relabelled_episodes, sample_transitions, store_episodes
-from mjxher.rollout import episode_metrics, rollout
-from mjxher.sac import SAC, SACState
+from mjxher.core import normalizer
+from mjxher.core.buffer import EpisodeBuffer, EpisodeBufferState
+from mjxher.core.config import HParams, TrainConfig
+from mjxher.core.relabel import relabelled_episodes, sample_transitions, store_episodes
+from mjxher.core.rollout import episode_metrics, rollout
+from mjxher.core.sac import SAC, SACState
 
 
 @flax.struct.dataclass
@@ -37,6 +37,7 @@ class Trainer:
     def __init__(self, config: TrainConfig):
         config.validate()
         self.config = config
+        self.relabelling = config.relabelling()
         self.env = config.make_env()
         self.sac = SAC(
             obs_size=self.env.observation_size,
@@ -54,7 +55,7 @@ class Trainer:
             obs_size=self.env.observation_size,
             action_size=self.env.action_size,
             goal_size=self.env.goal_size,
-            copies=config.copies,
+            copies=self.relabelling.copies,
         )
 
     def init(self, key: jax.Array, hp: HParams) -> TrainState:
@@ -72,7 +73,7 @@ class Trainer:
         key, rollout_key, store_key, update_key = jax.random.split(state.key, 4)
         policy = lambda obs, k: self.sac.act(state.sac, obs, k)  # noqa: E731
         obs, actions = rollout(self.env, policy, rollout_key, cfg.episodes, cfg.steps)
-        buffer = self.store(state.buffer, obs, actions, store_key)
+        buffer = self.store(state.buffer, obs, actions, store_key, hp)
         sac_state = state.sac.replace(
             normalizer=self.updated_normalizer(state.sac, obs, store_key, hp)
         )
@@ -92,44 +93,36 @@ class Trainer:
         metrics["train_success_rate"] = train["success_rate"]
         return state.replace(sac=sac_state, buffer=buffer, key=key), metrics
 
-    def store(self, buffer: EpisodeBufferState, obs, actions, key: jax.Array):
+    def store(self, buffer: EpisodeBufferState, obs, actions, key: jax.Array, hp: HParams):
         """Add a cycle's episodes; in insert mode with their hindsight copies, drawn by the
         strategy that the buffer's copy count was built for (a compiled-in constant)."""
-        strategy = jnp.int32(her.strategy_id(self.config.strategy))
+        strategy = self.relabelling.strategy_of(hp)
         return store_episodes(self.env, self.buffer, buffer, obs, actions, key, strategy)
 
     def check_hparams(self, hp: HParams) -> None:
         """Refuse traced strategy or k in insert mode, where both are compiled in."""
-        if self.config.relabel == "insert" and (hp.strategy is not None or hp.k is not None):
+        if self.relabelling.static and (hp.strategy is not None or hp.k is not None):
             raise ValueError(
                 "in insert mode the strategy and k are compiled in (they set the copies "
-                f"stored per transition: {self.config.copies}); build HParams with "
+                f"stored per transition: {self.relabelling.copies}); build HParams with "
                 "TrainConfig.hparams(), which leaves them out, and one Trainer per strategy and k"
             )
 
     def sample(self, buffer: EpisodeBufferState, key: jax.Array, hp: HParams):
         """One training batch from the buffer, relabelled with this run's strategy and k."""
-        cfg = self.config
-        if cfg.relabel == "insert":
-            # Compiled in. The stored copies carry the hindsight goals; a strategy that
-            # stores none (`none`) relabels nothing at sample time either.
-            strategy, k = jnp.int32(her.strategy_id(cfg.strategy)), jnp.float32(cfg.k)
-        else:
-            strategy, k = hp.strategy, hp.k
+        # In insert mode the stored copies carry the hindsight goals; a strategy that
+        # stores none (`none`) relabels nothing at sample time either.
+        strategy, k = self.relabelling.strategy_of(hp), self.relabelling.k_of(hp)
         return sample_transitions(
-            self.env, self.buffer, buffer, key, cfg.batch_size, strategy, k, hp.threshold,
-            hp.dense,
+            self.env, self.buffer, buffer, key, self.config.batch_size, strategy, k,
+            hp.threshold, hp.dense,
         )  # fmt: skip
 
     def updated_normalizer(self, sac_state, obs: jax.Array, key: jax.Array, hp: HParams):
         """Input statistics with this cycle's episodes, their goals relabelled as training
         relabels them: by the run's strategy, in the share of hindsight goals it samples."""
-        cfg = self.config
-        if cfg.relabel == "insert":
-            strategy = jnp.int32(her.strategy_id(cfg.strategy))
-            probability = jnp.float32(cfg.copies / (1 + cfg.copies))
-        else:
-            strategy, probability = hp.strategy, her.relabel_probability(hp.strategy, hp.k)
+        strategy = self.relabelling.strategy_of(hp)
+        probability = self.relabelling.probability(hp)
         key = jax.random.fold_in(key, 1)  # not the draw that stored the copies
         inputs = relabelled_episodes(self.env, obs, key, strategy, probability)
         return normalizer.update(sac_state.normalizer, inputs)

@@ -15,12 +15,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import logging
 import os
 import re
 import shutil
-import sys
-import warnings
 from pathlib import Path
 
 import jax
@@ -28,55 +25,11 @@ import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
-from mjxher.config import ConfigError
-from mjxher.rundir import RunError, config_to_json, settings_differences, write_json
+from mjxher.core.config import ConfigError
+from mjxher.host.orbax_quiet import quiet_after_failure, quiet_orbax
+from mjxher.host.rundir import RunError, config_to_json, settings_differences, write_json
 
 FINGERPRINT = "fingerprint.json"
-
-
-@contextlib.contextmanager
-def quiet_orbax():
-    """Orbax logs every failure (with its traceback) before raising it; the caller says
-    what failed in one line, so its log is held to critical messages here."""
-    logger = logging.getLogger("absl")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
-    try:
-        yield
-    finally:
-        logger.setLevel(level)
-
-
-def _closed_loop_report(error: BaseException | None) -> bool:
-    return isinstance(error, RuntimeError) and str(error) == "Event loop is closed"
-
-
-def _drop_closed_loop_reports() -> None:
-    """When an orbax call fails, the I/O it gave up on still ends later, and TensorStore's
-    callbacks then find orbax's event loop closed and print that with a traceback (as an
-    uncaught or an unraisable exception). The caller says what failed in one line: those
-    reports, and only those, are dropped."""
-    if getattr(sys.excepthook, "drops_closed_loop_reports", False):
-        return
-    excepthook, unraisablehook = sys.excepthook, sys.unraisablehook
-
-    def on_exception(kind, error, traceback):
-        if not _closed_loop_report(error):
-            excepthook(kind, error, traceback)
-
-    def on_unraisable(unraisable):
-        if not _closed_loop_report(unraisable.exc_value):
-            unraisablehook(unraisable)
-
-    on_exception.drops_closed_loop_reports = True
-    sys.excepthook, sys.unraisablehook = on_exception, on_unraisable
-
-
-def _quiet_after_failure() -> None:
-    """After a failed orbax call, asyncio also logs the tasks whose errors orbax never
-    read, and warns of coroutines it never awaited: dropped from then on."""
-    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
-    warnings.filterwarnings("ignore", r"coroutine .* was never awaited", RuntimeWarning)
 
 
 def _words(leaf) -> jax.Array:
@@ -223,7 +176,6 @@ class Checkpointer:
         """The state saved at `step`, shaped (and sharded) like `like`. A `RunError` says
         why when it cannot be read or differs from what was saved."""
         path = self.directory / str(step)
-        _drop_closed_loop_reports()
         try:
             with quiet_orbax():
                 manager = ocp.CheckpointManager(
@@ -234,7 +186,7 @@ class Checkpointer:
                 finally:
                     manager.close()
         except Exception as error:  # orbax and TensorStore raise plain exceptions
-            _quiet_after_failure()
+            quiet_after_failure()
             raise RunError(f"{path} cannot be read: {short_cause(error)}") from None
         saved = saved_fingerprint(path)
         if saved is not None and fingerprint(state) != saved["checksums"]:
@@ -313,7 +265,6 @@ class Checkpointer:
         if not self.enabled:
             return
         self.wait()
-        _drop_closed_loop_reports()
         checksums = {"checksums": fingerprint(state), "leaves": leaf_names(state)}
         if self.configs is not None:
             checksums["settings"] = [config_to_json(config) for config in self.configs]
@@ -347,7 +298,7 @@ class Checkpointer:
         return step
 
     def _failed(self, step: int, error: BaseException) -> RunError:
-        _quiet_after_failure()
+        quiet_after_failure()
         try:
             older = [s for s in self.all_steps() if s != step]
         except Exception:  # the directory itself may be what failed

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxher.config import ConfigError
-from mjxher.grid import STATIC, TRACED
-from mjxher.rundir import summarize, whole_lines
+from mjxher.core.config import ConfigError
+from mjxher.host.grid import STATIC, TRACED
+from mjxher.host.rundir import summarize, whole_lines
 
 
 def read_rows(path: Path) -> list[dict]:

@@ -1,10 +1,10 @@
 """Many runs as one compiled program: a grid of settings × seeds, vmapped and sharded.
 
-The grid (`mjxher.grid`) groups runs by their static settings; each group is one
+The grid (`mjxher.host.grid`) groups runs by their static settings; each group is one
 program, and the sweep says so before it starts. Runs are sharded over the local
 devices (or over every host's devices after `jax.distributed.initialize`) along a
-mesh axis `runs`. Results go to tidy tables (`mjxher.sweep_tables`). A sweep survives
-what a single run survives (`mjxher.run`, docs/FAULTS.md); a run that diverges is
+mesh axis `runs`. Results go to tidy tables (`mjxher.host.sweep_tables`). A sweep survives
+what a single run survives (`mjxher.host.run`, docs/FAULTS.md); a run that diverges is
 marked in the tables, and the others go on.
 """
 
@@ -13,33 +13,27 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
 
 import jax
 import numpy as np
-from jax.experimental import multihost_utils
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from mjxher.checkpoint import Checkpointer
-from mjxher.config import ConfigError, TrainConfig
-from mjxher.divergence import PARAMETERS, finite_state_per_run
-from mjxher.epochs import Epoch, run_epochs
-from mjxher.grid import (
+from mjxher.core.config import ConfigError
+from mjxher.host.checkpoint import Checkpointer
+from mjxher.host.divergence import PARAMETERS
+from mjxher.host.epochs import Epoch, Owner, restore_program, train_program
+from mjxher.host.grid import (
     PROGRAM_KEY,
-    TRACED,
     SweepConfig,
     expand,
     group_runs,
     parse_grid,
     run_settings,
-    static_key,
 )
-from mjxher.provenance import provenance
-from mjxher.rundir import (
-    MAY_CHANGE_ON_RESUME,
-    RunError,
+from mjxher.host.programs import SweepProgram
+from mjxher.host.provenance import provenance
+from mjxher.host.rundir import (
     check_name,
     config_to_json,
     open_directory,
@@ -48,133 +42,8 @@ from mjxher.rundir import (
     settings_differences,
     write_json,
 )
-from mjxher.signals import DEFER, NOW, StopSignals
-from mjxher.sweep_tables import read_rows, summarize_setups, write_csv
-from mjxher.trainer import Trainer, distinct_buffers
-
-# The traced parts of programs built in this process, by what shapes them: a sweep
-# that a Python session repeats or resumes skips tracing and compiling.
-_PROGRAMS: OrderedDict[tuple, dict] = OrderedDict()
-PROGRAMS_KEPT = 4
-
-
-def _program_key(run: TrainConfig, count: int, devices) -> tuple:
-    settings = config_to_json(run)
-    for name in (*MAY_CHANGE_ON_RESUME, *TRACED, "seed"):
-        settings.pop(name, None)
-    return (json.dumps(settings, sort_keys=True), repr(static_key(run)), count,
-            tuple(device.id for device in devices))  # fmt: skip
-
-
-class SweepProgram:
-    """One compiled, vmapped, sharded program for runs that share their static settings."""
-
-    def __init__(self, runs: list[TrainConfig], devices=None):
-        self.runs = runs
-        self.trainer = Trainer(runs[0])
-        self.devices = list(devices if devices is not None else jax.devices())
-        # Pad with copies of the last run so that every device gets as many runs.
-        self.padded = -len(runs) % len(self.devices)
-        padded_runs = runs + [runs[-1]] * self.padded
-        self.mesh = Mesh(np.array(self.devices), ("runs",))
-        self.sharding = NamedSharding(self.mesh, PartitionSpec("runs"))
-        hparams = [run.hparams() for run in padded_runs]
-        self.hparams = self._global(jax.tree.map(lambda *x: np.stack(x), *hparams))
-        self.keys = self._global(np.stack([jax.random.PRNGKey(run.seed) for run in padded_runs]))
-        key = _program_key(runs[0], len(padded_runs), self.devices)
-        if key in _PROGRAMS:
-            _PROGRAMS.move_to_end(key)
-        else:
-            vmapped_init = jax.vmap(self.trainer.init)
-            _PROGRAMS[key] = {
-                "init": jax.jit(vmapped_init, out_shardings=self.sharding),
-                "state_shape": jax.eval_shape(vmapped_init, self.keys, self.hparams),
-                "epoch": jax.jit(
-                    jax.vmap(self.trainer.epoch),
-                    in_shardings=(self.sharding, self.sharding),
-                    out_shardings=(self.sharding, self.sharding),
-                    donate_argnums=0,
-                ),
-                "compiled": None,
-            }
-            while len(_PROGRAMS) > PROGRAMS_KEPT:
-                _PROGRAMS.popitem(last=False)
-        self._parts = _PROGRAMS[key]
-        self._init = self._parts["init"]
-        self.state_shape = self._parts["state_shape"]
-        self._epoch = self._parts["epoch"]
-
-    def _global(self, tree):
-        """Host arrays as global arrays sharded over `runs` (each host supplies its part)."""
-        return jax.tree.map(
-            lambda x: jax.make_array_from_callback(x.shape, self.sharding, lambda i: x[i]), tree
-        )
-
-    @property
-    def runs_per_device(self) -> int:
-        return (len(self.runs) + self.padded) // len(self.devices)
-
-    def bytes_per_run(self) -> dict:
-        """Device memory of one run's state: buffer, and networks with optimizer states."""
-
-        def total(tree):
-            leaves = jax.tree.leaves(tree)
-            return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in leaves)
-
-        count = len(self.runs) + self.padded
-        return {
-            "buffer": total(self.state_shape.buffer) // count,
-            "networks_and_optimizers": total(self.state_shape.sac) // count,
-        }
-
-    def check_memory(self, limit_bytes: float | None) -> dict:
-        """Stop with what to shrink when the states of all runs cannot fit a device."""
-        per_run = self.bytes_per_run()
-        # The epoch keeps one extra transient copy of a run's networks and a batch; the
-        # buffer is donated, so it is held once.
-        need = self.runs_per_device * (per_run["buffer"] + 3 * per_run["networks_and_optimizers"])
-        plan = {"runs_per_device": self.runs_per_device, **per_run, "need_bytes": need}
-        if limit_bytes is None:
-            stats = self.devices[0].memory_stats() or {}
-            limit_bytes = stats.get("bytes_limit")
-        if limit_bytes is not None and need > 0.9 * limit_bytes:
-            gib = 2**30
-            raise ConfigError(
-                f"the sweep needs about {need / gib:.1f} GiB per device "
-                f"({self.runs_per_device} runs × {per_run['buffer'] / 2**20:.0f} MiB of buffer "
-                f"+ networks), more than 90% of the {limit_bytes / gib:.1f} GiB a device has: "
-                "run fewer runs per device (more devices, or fewer runs) or lower --buffer-capacity"
-            )
-        return plan
-
-    def init(self):
-        return distinct_buffers(self._init(self.keys, self.hparams))
-
-    def compile(self, state):
-        if self._parts["compiled"] is None:
-            self._parts["compiled"] = self._epoch.lower(state, self.hparams).compile()
-        self._compiled = self._parts["compiled"]
-
-    def dispatch(self, state):
-        """Start one epoch of every run; its metrics are computed in the background."""
-        return self._compiled(state, self.hparams)
-
-    def read(self, metrics) -> dict:
-        """An epoch's metrics on the host: one value per run (padding dropped)."""
-        return {name: value[: len(self.runs)] for name, value in self._host(metrics).items()}
-
-    def finite(self, state) -> np.ndarray:
-        """Per run, whether every float of its networks and optimizers is finite."""
-        return self._host(finite_state_per_run(state.sac))[: len(self.runs)]
-
-    def _host(self, tree):
-        if jax.process_count() > 1:
-            tree = multihost_utils.process_allgather(tree, tiled=True)
-        return jax.tree.map(np.asarray, tree)
-
-    def epoch(self, state):
-        state, metrics = self.dispatch(state)
-        return state, self.read(metrics)
+from mjxher.host.signals import StopSignals
+from mjxher.host.sweep_tables import read_rows, summarize_setups, write_csv
 
 
 @dataclasses.dataclass
@@ -209,38 +78,27 @@ def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> 
     own = set(indices)
     previous = [row for row in record.previous if row["run"] in own]
     record.started.update(own)
-    with stop.mode(NOW):
-        state = program.init()
-    done = 0
-    with stop.mode(DEFER):
-        # The last epoch whose rows every run of the program has (a cut table may lack one).
-        written = min(max((r["epoch"] for r in previous if r["run"] == i), default=0) for i in own)
-        restored = checkpointer.restore_newest(state, at_most=written)
-        if restored is not None:
-            if restored.state is None:
-                reasons = "; ".join(f"epoch {step}: {why}" for step, why in restored.skipped)
-                raise RunError(f"no checkpoint of program {key} can be restored ({reasons}); "
-                               f"delete {record.out} to start over")  # fmt: skip
-            for step, why in restored.skipped:
-                moved = checkpointer.set_aside(step)
-                print_fn(f"program {key}: skipped the checkpoint of epoch {step} ({why}); "
-                         f"moved it to {moved}")  # fmt: skip
-            state, done = restored.state, restored.step
+    timing = {"program": list(key), "runs": len(indices), "compile_s": 0.0, "train_s": 0.0,
+              "epochs_trained": 0, "seconds_per_epoch": None}  # fmt: skip
+
+    def resumed(done: int) -> None:
+        if done:
             kept = [row for row in previous if row["epoch"] <= done]
             record.rows.extend(kept)
             record.diverged.update(row["run"] for row in kept if row.get("diverged"))
             print_fn(f"program {key}: resumed at epoch {done}")
-    timing = {"program": list(key), "runs": len(indices), "compile_s": 0.0, "train_s": 0.0,
-              "epochs_trained": 0, "seconds_per_epoch": None}  # fmt: skip
-    record.timings.append(timing)
-    if done >= base.epochs:
-        return "finished"
-    with stop.mode(NOW):
-        start = time.perf_counter()
-        program.compile(state)
-        timing["compile_s"] = time.perf_counter() - start
+        record.timings.append(timing)
+
+    def compiled(seconds: float) -> None:
+        timing["compile_s"] = seconds
         print_fn(f"program {key}: {len(indices)} runs (+{program.padded} padding), "
-                 f"compiled in {timing['compile_s']:.1f} s")  # fmt: skip
+                 f"compiled in {seconds:.1f} s")  # fmt: skip
+
+    owner = Owner(f"program {key}", f"delete {record.out} to start over", f"program {key}: ",
+                  resumed, lambda: None, compiled)  # fmt: skip
+    # The last epoch whose rows every run of the program has (a cut table may lack one).
+    written = min(max((r["epoch"] for r in previous if r["run"] == i), default=0) for i in own)
+    state, done = restore_program(program, checkpointer, stop, owner, written, print_fn)
 
     def finish(epoch: int, state, metrics, seconds: float) -> Epoch:
         metrics = program.read(metrics)
@@ -278,8 +136,8 @@ def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> 
 
         return Epoch(commit)
 
-    state, done, status = run_epochs(program.dispatch, state, done, base.epochs, checkpointer,
-                                     stop, finish, print_fn)  # fmt: skip
+    _, _, status = train_program(program, state, done, base.epochs, checkpointer, stop, owner,
+                                 finish, print_fn)  # fmt: skip
     return status
 
 
@@ -326,7 +184,7 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
 
     Returns the directory, rows, summary, timings and status (finished, interrupted or
     terminated). Raises `ConfigError` for what it refuses before training and
-    `RunError` for a fault during it, as `mjxher.run.train` does."""
+    `RunError` for a fault during it, as `mjxher.host.run.train` does."""
     runs = expand(sweep)
     groups = group_runs(runs)
     devices = jax.devices()[: sweep.devices] if sweep.devices else jax.devices()

@@ -74,7 +74,7 @@ class EpisodeBuffer:
     ) -> EpisodeBufferState:
         """Store a batch of episodes `[count, T + 1, obs]`, `[count, T, act]`.
 
-        In insert mode their hindsight goals are stored next (`mjxher.relabel`), as they
+        In insert mode their hindsight goals are stored next (`mjxher.core.relabel`), as they
         are drawn from what the buffer holds with these episodes in it."""
         count, T = actions.shape[:2]
         if obs.shape != (count, T + 1, self.obs_size) or self.episode_length != T:

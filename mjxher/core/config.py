@@ -5,7 +5,7 @@ neither): traced settings (`HParams`) may differ between runs vmapped in one com
 program; `program` settings are static, and a sweep over one compiles one program per
 value; every other setting is static and shared by all runs of a sweep. In `insert`
 mode the strategy and `k` are static too (they set how many copies are stored), which
-their metadata says. `mjxher.grid` derives a sweep's axes and program keys from this.
+their metadata says. `mjxher.host.grid` derives a sweep's axes and program keys from this.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import tyro
 
 from envs import ENV_NAMES, env_class, make_env
 from envs.base import CONTROLS, REWARD_TYPES, Control, RewardType
-from mjxher import her
-from mjxher.her import RELABEL_MODES, RelabelMode
+from mjxher.core import her
+from mjxher.core.her import RELABEL_MODES, RelabelMode
 
 HiddenDtype = Literal["float32", "bfloat16"]
 HIDDEN_DTYPES = get_args(HiddenDtype)
@@ -60,7 +60,7 @@ class TrainConfig:
 
     The defaults are the report's protocol and settings (Table I, section V) with
     mjxher's two improvements: relabelling at sample time and normalised inputs.
-    `mjxher.presets.REPORT` turns both off: the report's algorithm as written.
+    `mjxher.host.presets.REPORT` turns both off: the report's algorithm as written.
     """
 
     env: str = _setting("reacher", PROGRAM)
@@ -199,10 +199,13 @@ class TrainConfig:
                 f"({self.buffer_capacity} transitions)"
             )
 
+    def relabelling(self) -> her.Relabelling:
+        return her.Relabelling(self.relabel, self.strategy, self.k)
+
     @property
     def copies(self) -> int:
         """Relabelled copies stored per transition (0 unless relabelling at insertion)."""
-        return her.insert_copies(self.strategy, self.k) if self.relabel == "insert" else 0
+        return self.relabelling().copies
 
     def make_env(self):
         return make_env(
@@ -220,7 +223,7 @@ class TrainConfig:
         """The traced settings of this run; in insert mode without strategy and k, which the
         `Trainer` then takes from its config (they are compiled in)."""
         threshold = self.resolved_threshold
-        insert = self.relabel == "insert"
+        insert = self.relabelling().static
         return HParams(
             learning_rate=jnp.float32(self.learning_rate),
             gamma=jnp.float32(self.gamma),

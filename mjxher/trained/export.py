@@ -1,4 +1,4 @@
-"""`train.py export`: a run's actor and normaliser as a NumPy policy file (`mjxher.policy`).
+"""`train.py export`: a run's actor and normaliser as a NumPy policy file (`mjxher.trained.policy`).
 
 The file's `layout` says, for the env the run trained on, what each slice of the
 observation is, how the goals are read from it, and what an action does, so that
@@ -15,9 +15,9 @@ from typing import Annotated
 import numpy as np
 import tyro
 
-from mjxher import networks, normalizer
-from mjxher.config import ConfigError, TrainConfig
-from mjxher.policy import FORMAT, NumpyPolicy
+from mjxher.core import networks, normalizer
+from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.trained.policy import FORMAT, NumpyPolicy
 
 
 def _part(name: str, start: int, stop: int, meaning: str) -> dict:
@@ -201,7 +201,7 @@ class ExportConfig:
 
 
 def main(config: ExportConfig, print_fn=print) -> int:
-    from mjxher.evaluate import find_run, restore_policy
+    from mjxher.trained.evaluate import find_run, restore_policy
 
     run = find_run(config.run_dir, config.run)
     restored = restore_policy(run, config.epoch)

@@ -9,7 +9,6 @@ checkpoint restores in little memory.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import json
@@ -23,13 +22,14 @@ import jax.numpy as jnp
 import numpy as np
 import tyro
 
-from mjxher import normalizer
-from mjxher.config import ConfigError, TrainConfig
-from mjxher.grid import group_runs
-from mjxher.rundir import config_from_json, read_json
+from mjxher.core import normalizer
+from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.host.grid import group_runs
+from mjxher.host.orbax_quiet import quiet_orbax
+from mjxher.host.rundir import config_from_json, read_json
 
 if TYPE_CHECKING:
-    from mjxher.sac import SACState
+    from mjxher.core.sac import SACState
 
 # The parts of a saved TrainState that a policy needs, as paths of dict keys.
 ACTOR, NORMALIZER = ("sac", "actor_params"), ("sac", "normalizer")
@@ -52,7 +52,7 @@ def sweep_runs(sweep_dir: Path) -> list[Run]:
     base = config_from_json(saved["base"])
     configs = [dataclasses.replace(base, **settings) for settings in saved["runs"]]
     runs = [None] * len(configs)
-    # The programs in the order mjxher.sweep numbers them (the grid's group order).
+    # The programs in the order mjxher.host.sweep numbers them (the grid's group order).
     for number, indices in enumerate(group_runs(configs).values()):
         for position, index in enumerate(indices):
             runs[index] = Run(
@@ -86,25 +86,13 @@ def find_run(run_dir: Path, run: int | None = None) -> Run:
     return Run(config=config, checkpoints=run_dir / "checkpoints", label=str(run_dir))
 
 
-@contextlib.contextmanager
-def _quiet_orbax():
-    """Orbax logs each read-only manager's settings as warnings; errors say enough here."""
-    logger = logging.getLogger("absl")
-    level = logger.level
-    logger.setLevel(logging.ERROR)
-    try:
-        yield
-    finally:
-        logger.setLevel(level)
-
-
 def saved_epochs(checkpoints: Path) -> list[int]:
     """The epochs that have a finished checkpoint in `checkpoints`, oldest first."""
     import orbax.checkpoint as ocp
 
     if not checkpoints.is_dir():
         return []
-    with _quiet_orbax():
+    with quiet_orbax(logging.ERROR):
         manager = ocp.CheckpointManager(
             checkpoints.absolute(), options=ocp.CheckpointManagerOptions(read_only=True)
         )
@@ -131,7 +119,7 @@ class RestoredPolicy:
 
     def sac_state(self) -> SACState:
         """A SACState with what `SAC.act` reads (the actor and normaliser), no optimizers."""
-        from mjxher.sac import SACState
+        from mjxher.core.sac import SACState
 
         stats = jax.tree.map(jnp.asarray, self.obs_stats)
         return SACState(
@@ -143,7 +131,7 @@ class RestoredPolicy:
 
     def provenance(self) -> dict:
         """Which run and epoch, its settings, and where and from which commit it trained."""
-        from mjxher.provenance import RUNNING_COMMIT
+        from mjxher.host.provenance import RUNNING_COMMIT
 
         folder = self.run.checkpoints.parent if self.run.index is None else (
             self.run.checkpoints.parents[1])  # fmt: skip
@@ -167,17 +155,17 @@ def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
         raise ConfigError(f"--epoch {epoch}: {run.label} has checkpoints of epochs "
                           f"{', '.join(map(str, epochs))}")  # fmt: skip
     if epoch is not None:
-        with _quiet_orbax():
+        with quiet_orbax(logging.ERROR):
             return _restore(run, epoch)
     # The last epoch by default: a damaged one gives way to the newest intact one, as a
     # resume does, and says so.
     for newer in reversed(epochs[1:]):
         try:
-            with _quiet_orbax():
+            with quiet_orbax(logging.ERROR):
                 return _restore(run, newer)
         except ConfigError as error:
             print(f"note: {error}; using an older epoch", file=sys.stderr)
-    with _quiet_orbax():
+    with quiet_orbax(logging.ERROR):
         return _restore(run, epochs[0])
 
 
@@ -185,8 +173,8 @@ def _restore(run: Run, epoch: int) -> RestoredPolicy:
     """Only the actor and the normaliser: the buffer and optimizers stay on disk."""
     import orbax.checkpoint as ocp
 
-    from mjxher.checkpoint import check_part
-    from mjxher.rundir import RunError
+    from mjxher.host.checkpoint import check_part
+    from mjxher.host.rundir import RunError
 
     manager = ocp.CheckpointManager(
         run.checkpoints.absolute(),
@@ -224,17 +212,16 @@ class Evaluator:
 
     def __init__(self, episodes: int = 500, seed: int = 0):
         self.episodes, self.seed = episodes, seed
-        self._compiled: dict[tuple, tuple] = {}
+        self._compiled: dict[str, object] = {}  # by program_key
 
     def __call__(self, policy: RestoredPolicy) -> dict:
         """Success rate, mean return and final distance of deterministic episodes
         (actions tanh(mu)) from resets drawn with the seed."""
-        from mjxher.trainer import Trainer
+        from mjxher.core.trainer import Trainer
+        from mjxher.host.programs import program_key
 
         config = dataclasses.replace(policy.run.config, eval_episodes=self.episodes)
-        # What Trainer.evaluate compiles in: the env, its control, the networks, the length.
-        key = (config.env, config.control, tuple(config.hidden_sizes), config.hidden_dtype,
-               config.normalize_observations, config.steps)  # fmt: skip
+        key = program_key(config)
         if key not in self._compiled:
             self._compiled[key] = jax.jit(Trainer(config).evaluate)
         metrics = self._compiled[key](
@@ -250,8 +237,8 @@ def evaluate(policy: RestoredPolicy, episodes: int = 500, seed: int = 0) -> dict
 
 def trained_success(run: Run, epoch: int) -> float | None:
     """The success rate that training's own evaluation measured after `epoch`, if logged."""
-    from mjxher.rundir import read_history
-    from mjxher.sweep_tables import read_rows
+    from mjxher.host.rundir import read_history
+    from mjxher.host.sweep_tables import read_rows
 
     if run.index is None:
         rows = read_history(run.checkpoints.parent)
@@ -300,7 +287,7 @@ def main(config: EvalConfig, print_fn=print) -> int:
     if config.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {config.episodes}")
     if config.video is not None:
-        from mjxher.video import check_video
+        from mjxher.trained.video import check_video
 
         check_video(config.video, config.video_episodes, config.video_size)
     run_dir = Path(config.run_dir)
@@ -314,7 +301,7 @@ def main(config: EvalConfig, print_fn=print) -> int:
     print_fn(f"{config.episodes} episodes")
     print_fn(_line(run.label, policy.epoch, result, trained_success(run, policy.epoch)))
     if config.video is not None:
-        from mjxher.video import render_episodes, write_video
+        from mjxher.trained.video import render_episodes, write_video
 
         frames, fps = render_episodes(policy, config.video_episodes, config.seed,
                                       config.video_size)  # fmt: skip

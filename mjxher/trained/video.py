@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxher.config import ConfigError
+from mjxher.core.config import ConfigError
 
 SUFFIXES = (".gif", ".mp4")
 # A free camera per task: (lookat, distance, azimuth, elevation).
@@ -66,7 +66,7 @@ def rollout_states(policy, episodes: int, seed: int):
     observations `[n, steps + 1, obs]` (index 0 after the reset)."""
     config = policy.run.config
     env = config.make_env()
-    from mjxher.trainer import Trainer
+    from mjxher.core.trainer import Trainer
 
     sac, sac_state = Trainer(config).sac, policy.sac_state()
 

@@ -15,7 +15,7 @@ import difflib
 import tomllib
 from pathlib import Path
 
-from mjxher.config import ConfigError
+from mjxher.core.config import ConfigError
 
 
 def _option(name: str, value) -> list[str]:
@@ -50,13 +50,13 @@ def file_options(path: Path) -> list[str]:
 
 
 def _sweep_options() -> set[str]:
-    from mjxher.grid import SweepConfig
+    from mjxher.host.grid import SweepConfig
 
     return {field.name for field in dataclasses.fields(SweepConfig) if field.name != "base"}
 
 
 def _run_options() -> set[str]:
-    from mjxher.config import TrainConfig
+    from mjxher.core.config import TrainConfig
 
     return {field.name for field in dataclasses.fields(TrainConfig)}
 

@@ -9,11 +9,11 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from mjxher import normalizer
-from mjxher.config import HParams
-from mjxher.distributions import sample_squashed
-from mjxher.networks import Actor, TwinCritic
-from mjxher.relabel import Transition
+from mjxher.core import normalizer
+from mjxher.core.config import HParams
+from mjxher.core.distributions import sample_squashed
+from mjxher.core.networks import Actor, TwinCritic
+from mjxher.core.relabel import Transition
 
 
 @flax.struct.dataclass

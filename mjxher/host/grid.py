@@ -1,6 +1,6 @@
 """A sweep's grid: which settings it may name, its runs, and which runs share a program.
 
-Traced settings (see `mjxher.config`) vary inside one program; a grid over a
+Traced settings (see `mjxher.core.config`) vary inside one program; a grid over a
 static setting (env, control, relabel mode, hidden dtype, input normalisation; strategy and
 k in insert mode) runs one program per value.
 """
@@ -16,16 +16,16 @@ from typing import Annotated, Literal
 
 import tyro
 
-from mjxher import her
-from mjxher._cpu_flags import cuda_plugin_installed
-from mjxher.config import (
+from mjxher.core import her
+from mjxher.core.config import (
     PROGRAM,
     ConfigError,
     TrainConfig,
     settings_of_role,
     static_in_insert_mode,
 )
-from mjxher.config import TRACED as TRACED_ROLE
+from mjxher.core.config import TRACED as TRACED_ROLE
+from mjxher.host.cpu_flags import cuda_plugin_installed
 
 
 def parse_bool(text: str) -> bool:
@@ -160,7 +160,7 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
         if "k" in axes and strategy not in her.STRATEGIES_WITH_K:
             # none and final have no k (final relabels as kfinal with k = 1): each runs
             # once, at the k that describes it, not once per k with the same result.
-            setting["k"] = her.insert_copies(strategy, setting["k"])
+            setting["k"] = her.effective_k(strategy, setting["k"])
             if tuple(setting.items()) in kless:
                 continue
             kless.add(tuple(setting.items()))
@@ -181,7 +181,7 @@ PROGRAM_KEY = (*STATIC, *static_in_insert_mode())
 def static_key(run: TrainConfig) -> tuple:
     """Runs with equal keys share one compiled program."""
     key = tuple(getattr(run, name) for name in STATIC)
-    if run.relabel == "insert":
+    if run.relabelling().static:
         key += tuple(getattr(run, name) for name in static_in_insert_mode())
     return key
 
