@@ -1,6 +1,6 @@
 """Where an epoch's time goes: rollout, store, relabelling, updates, evaluation.
 
-python benchmarks/epoch_breakdown.py --out results/epoch_breakdown
+python benchmarks/epoch_breakdown.py --out runs/benchmarks/epoch_breakdown
 
 Each stage of one report epoch is compiled and timed on its own, for one run, from
 the state after a real warm-up epoch (so the buffer holds data). Their sum is set
@@ -31,7 +31,7 @@ from mjxher.host.provenance import provenance
 class Args:
     config: TrainConfig = TrainConfig(checkpoint=False)
     """The run whose epoch is taken apart (the report's protocol by default)."""
-    out: Path = Path("results/epoch_breakdown")
+    out: Path = Path("runs/benchmarks/epoch_breakdown")
     """Output path stem (.json and .md are written)."""
 
 

@@ -6,7 +6,7 @@ made of. Counted per computation: instructions that launch work (fusions, librar
 calls, copies, ...), not those that only name buffers (parameters, tuples, bitcasts);
 a loop's trip counts its body and its condition.
 
-python benchmarks/step_kernels.py --env reacher --batch 16 --out results/step_kernels
+python benchmarks/step_kernels.py --env reacher --batch 16 --out runs/benchmarks/step_kernels
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ class Args:
     """Env name."""
     batch: int = 16
     """Envs stepped in lockstep."""
-    out: Path = Path("results/step_kernels")
+    out: Path = Path("runs/benchmarks/step_kernels")
     """Output path stem (.json and the optimized HLO as .hlo.txt are written)."""
     without_constraints: bool = False
     """Count the step with MuJoCo's constraint stage disabled (wrong physics where a limit

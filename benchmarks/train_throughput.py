@@ -1,6 +1,6 @@
 """Training throughput against the number of vmapped runs R: one sweep program per R.
 
-    python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 --out results/train
+    python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 --out runs/benchmarks/train
 
 Prints and writes (JSON + Markdown) compile seconds, seconds per epoch, summed
 updates/s and env steps/s, the projected seconds of a 40-epoch report run, and the
@@ -35,7 +35,7 @@ class Args:
     compile_threads: int = 1
     """Programs compiled side by side (all of them compile before the first is timed);
     above 1, each compile time includes waiting for the others."""
-    out: Path = Path("results/train_throughput")
+    out: Path = Path("runs/benchmarks/train_throughput")
     """Output path stem (.json and .md are written)."""
 
 

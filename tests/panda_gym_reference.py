@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-RESULTS = sorted(Path(__file__).parents[1].glob("docs/results/*-panda-motion/panda_motion.json"))
+RESULTS = sorted(Path(__file__).parents[1].glob("results/*-panda-motion/panda_motion.json"))
 
 
 def panda_gym_motion() -> dict:
@@ -16,7 +16,7 @@ def panda_gym_motion() -> dict:
         results = json.loads(path.read_text())
         if "panda-gym" in results["envs"]:
             return results["envs"]["panda-gym"]
-    pytest.fail("no docs/results/*-panda-motion/panda_motion.json with panda-gym's figures")
+    pytest.fail("no results/*-panda-motion/panda_motion.json with panda-gym's figures")
 
 
 def _date(path: Path) -> str:

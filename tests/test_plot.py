@@ -22,7 +22,7 @@ from mjxher.trained.plot import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-SWEEP = ROOT / "docs" / "results" / "h100-b61277a" / "panda-analytic"  # a real 40-epoch sweep
+SWEEP = ROOT / "results" / "h100-b61277a" / "panda-analytic"  # a real 40-epoch sweep
 
 
 def _run_folder(path: Path, strategy: str, successes: list[float]) -> Path:
@@ -94,7 +94,7 @@ def test_an_unknown_legend_setting_is_refused():
         setups(read_epochs(SWEEP), ("colour",))
 
 
-KABLATION = ROOT / "docs" / "results" / "h100-60b8158" / "kablation"  # 5 strategies x k 1-8
+KABLATION = ROOT / "results" / "h100-60b8158" / "kablation"  # 5 strategies x k 1-8
 
 
 def test_versus_k_reads_each_runs_success_at_the_epoch():

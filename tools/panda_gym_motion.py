@@ -59,7 +59,7 @@ class Args:
     seed: int = 0
     """Seed of the random actions (and of our goals, which do not change the motion)."""
     out_dir: Path | None = None
-    """Where panda_motion.json goes; default docs/results/cpu-<commit>-panda-motion."""
+    """Where panda_motion.json goes; default results/cpu-<commit>-panda-motion."""
 
 
 def commanded(ee: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -238,7 +238,7 @@ def main(args: Args) -> None:
     if any(not name.startswith("panda") for name in envs):
         sys.exit("error: this measures the Panda envs only")
     meta = provenance()
-    out_dir = args.out_dir or ROOT / "docs" / "results" / f"cpu-{meta['commit']}-panda-motion"
+    out_dir = args.out_dir or ROOT / "results" / f"cpu-{meta['commit']}-panda-motion"
     result = {
         "meta": {**meta, "versions": versions("panda-gym", "pybullet", "gymnasium"),
                  "panda_sources_clean": panda_sources_clean()},

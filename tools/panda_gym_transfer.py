@@ -401,7 +401,7 @@ class Args:
     """Also run ours from this many further goal sets of each draw (ours, panda-gym's)."""
     out_dir: Path | None = None
     """Where panda_gym_transfer.json and .md go (default
-    docs/results/<platform>-<commit>-panda-transfer)."""
+    results/<platform>-<commit>-panda-transfer)."""
 
 
 COLUMNS = (
@@ -482,7 +482,7 @@ def main(args: Args, print_fn=print) -> int:
         "interface: " + ", ".join(f"{k} {'same' if v else 'DIFFERS'}" for k, v in matches.items())
     )
     out_dir = args.out_dir or (
-        root / "docs" / "results" / f"{meta['platform']}-{meta['commit']}-panda-transfer"
+        root / "results" / f"{meta['platform']}-{meta['commit']}-panda-transfer"
     )
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "panda_gym_transfer.json").write_text(json.dumps(result, indent=1) + "\n")
