@@ -1,7 +1,9 @@
 """Env-only throughput and latency: one batched step, and a scanned rollout, per batch size.
 
-    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out results/env
+    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out runs/benchmarks/env
     python benchmarks/env_step.py --env panda-push --brax-peer ant --batch-sizes 16 1024
+    python benchmarks/env_step.py --env panda-push panda-slide panda-pick-and-place \
+        --brax-peer ant --batch-sizes 16 1024 8192
     python benchmarks/env_step.py --env panda-push --batch-sizes 16 \
         --solver ls_iterations=5 iterations=4,ls_iterations=3 --compile-threads 3
 """
@@ -23,13 +25,14 @@ from benchmarks.common import (
     write_results,
 )
 from envs import make_env
-from mjxher.provenance import provenance
+from mjxher.host.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
 class Args:
-    env: str = "reacher"
-    """Env name."""
+    env: tuple[str, ...] = ("reacher",)
+    """Env names, each timed at every batch size in this one process (so that their
+    ratios to --brax-peer share the host's load)."""
     batch_sizes: tuple[int, ...] = (16, 1024, 8192, 65536)
     """Numbers of envs stepped in lockstep."""
     steps: int = 50
@@ -46,7 +49,7 @@ class Args:
     """Compile this many programs side by side (XLA compiles with the GIL released).
     Above 1, all compile before any is timed, so that no timing shares the host with a
     compile."""
-    out: Path = Path("results/env_step")
+    out: Path = Path("runs/benchmarks/env_step")
     """Output path stem (.json and .md are written)."""
 
 
@@ -88,9 +91,11 @@ def brax_env(name: str):
 def main(args: Args) -> None:
     if args.compile_threads < 1:
         raise SystemExit(f"error: --compile-threads must be >= 1, got {args.compile_threads}")
-    envs = [(args.env, make_env(args.env))]
-    envs += [(f"{args.env}[{text}]", env_with_solver(args.env, parse_solver_variant(text)))
-             for text in args.solver]  # fmt: skip
+    envs = []
+    for name in args.env:
+        envs.append((name, make_env(name)))
+        envs += [(f"{name}[{text}]", env_with_solver(name, parse_solver_variant(text)))
+                 for text in args.solver]  # fmt: skip
     if args.brax_peer:
         envs.append((f"brax-{args.brax_peer}", brax_env(args.brax_peer)))
     jobs = [(name, env, batch) for name, env in envs for batch in args.batch_sizes]
@@ -107,4 +112,7 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
+    from mjxher.host.cpu_flags import use_classic_cpu_emitters
+
+    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))
