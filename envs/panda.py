@@ -9,6 +9,7 @@ its first compile (XLA reads the variable once).
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import jax
@@ -29,6 +30,13 @@ DOWN = np.diag([1.0, -1.0, -1.0]).astype(np.float32)
 # Full float32 products: on GPU, default-precision f32 matmuls may run as TF32 (10-bit
 # mantissa), which would cost the FK its sub-millimetre accuracy.
 HIGHEST = jax.lax.Precision.HIGHEST
+
+
+def arm_alone(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of `model` with contacts disabled: the arm's chain, as ArmDynamics reads it."""
+    arm = copy.copy(model)
+    arm.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return arm
 
 
 def _rotz(angle: jax.Array) -> jax.Array:
@@ -82,11 +90,27 @@ class PandaReach(GoalEnv):
         self.control = control
         self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
         self.model = mjx.put_model(self.mj_model)
-        self.arm = ArmDynamics.from_model(self.mj_model)
+        # The motors see the arm alone: its dynamics without the fingers' contact with
+        # the table, which acts through MJX's contact solver.
+        self.arm = ArmDynamics.from_model(arm_alone(self.mj_model))
         self._low = jnp.asarray(self.mj_model.jnt_range[:, 0], jnp.float32)
         self._high = jnp.asarray(self.mj_model.jnt_range[:, 1], jnp.float32)
         self._neutral = jnp.asarray(NEUTRAL, jnp.float32)
         self._chain = self._read_chain(self.mj_model, self.mj_model.site("grasp").id)
+        self._fingers = self._read_fingers(self.mj_model)
+
+    @staticmethod
+    def _read_fingers(m: mujoco.MjModel):
+        """The fingers' collision box in the grasp site's frame: centre, rotation, half sizes
+        (both on the hand body)."""
+        geom, site = m.geom("fingers_collision"), m.site("grasp")
+        assert geom.bodyid == site.bodyid
+        site_rot, geom_rot = np.zeros(9), np.zeros(9)
+        mujoco.mju_quat2Mat(site_rot, site.quat)
+        mujoco.mju_quat2Mat(geom_rot, geom.quat)
+        site_rot = site_rot.reshape(3, 3)
+        centre = site_rot.T @ (geom.pos - site.pos)
+        return centre, site_rot.T @ geom_rot.reshape(3, 3), geom.size.copy()
 
     @staticmethod
     def _read_chain(m: mujoco.MjModel, site: int):
@@ -241,6 +265,21 @@ class PandaReach(GoalEnv):
         # The jvp along qvel gives the site's linear velocity.
         pos, vel = jax.jvp(lambda q: self._site_pose(q)[0], (qpos,), (qvel,))
         return jnp.concatenate([pos, vel, goal])
+
+    def table_clearance(self, joint_angles: jax.Array) -> jax.Array:
+        """Height (m) of the fingers' collision box's lowest corner above the table top
+        (z = 0), `[...]` for joint angles `[..., 7]`: where it is negative the MJX env's
+        fingers touch the table; the closed form's pass through it."""
+        centre, rot, size = self._fingers
+
+        def lowest(q):
+            pos, site_rot = self._site_pose(q)
+            box_rot = jnp.matmul(site_rot, rot, precision=HIGHEST)
+            z = pos[2] + jnp.dot(site_rot[2], centre, precision=HIGHEST)
+            return z - jnp.sum(jnp.abs(box_rot[2]) * size)
+
+        q = jnp.asarray(joint_angles)
+        return jax.vmap(lowest)(q.reshape(-1, 7)).reshape(q.shape[:-1])
 
     def forward_kinematics(self, joint_angles: jax.Array) -> jax.Array:
         """Grasp-site world positions `[..., 3]` for joint angles `[..., 7]`."""

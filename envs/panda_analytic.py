@@ -1,14 +1,16 @@
 """PandaReach with MuJoCo's dynamics for our Panda MJCF written out in plain JAX.
 
 The same model, motors and integrator as `envs.panda` (MJX): a serial chain of seven
-hinges under gravity, no contacts or limits, torque motors, and MuJoCo's
-implicitfast step. MJX's general pipeline launches about 12,000 kernels for one
-16-env step (20 substeps), so on a GPU it is launch-bound at milliseconds; here a
-substep is the chain's mass matrix (composite rigid bodies), its Coriolis and gravity
-forces (Newton-Euler) and unrolled 7x7 LDL^T solves, all elementwise over the batch,
-so that XLA fuses it into a few kernels (`envs.arm`). Every number comes from the
-compiled MjModel; the tests check the mass matrix, forces, accelerations and steps
-against MuJoCo's C library, and whole episodes against the MJX env.
+hinges under gravity, no limits, torque motors, and MuJoCo's implicitfast step; but
+no table: where the MJX env's fingers touch the table top (`table_clearance` < 0),
+these pass through it, and the two part (docs/PANDA.md says how often). MJX's
+general pipeline launches about 12,000 kernels for one 16-env step (20 substeps),
+so on a GPU it is launch-bound at milliseconds; here a substep is the chain's mass
+matrix (composite rigid bodies), its Coriolis and gravity forces (Newton-Euler) and
+unrolled 7x7 LDL^T solves, all elementwise over the batch, so that XLA fuses it into
+a few kernels (`envs.arm`). Every number comes from the compiled MjModel; the tests
+check the mass matrix, forces, accelerations and steps against MuJoCo's C library,
+and whole episodes that stay above the table against the MJX env.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ class PandaReachAnalytic(PandaReach):
     """PandaReach as `envs.panda.PandaReach`, stepped with the dynamics written out.
 
     Same observations, goals, resets, rewards and controls (the same IK and motor
-    torques); the pipeline state is an `ArmState` instead of mjx.Data.
+    torques); the pipeline state is an `ArmState` instead of mjx.Data. The arm alone:
+    the fingers' contact with the table is left out (the MJX env's only contact).
     """
 
     @property

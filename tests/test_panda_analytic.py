@@ -1,7 +1,10 @@
 """The closed-form Panda against MuJoCo's C library and against the MJX PandaReach.
 
 Its behaviour as a task (reset pose, holding, 5 cm steps, the scripted policy) is in
-test_panda_env.py, parametrized over both envs.
+test_panda_env.py, parametrized over both envs. It has no table: it equals the MJX env
+only while the MJX env's fingers stay above the table top (their one contact), so the
+comparisons with MJX keep to states and episodes that do (docs/PANDA.md says how
+often the fingers reach it: under random actions and toward the goal box).
 """
 
 import json
@@ -13,14 +16,14 @@ import numpy as np
 import pytest
 from fresh_process import run_script
 
-from envs.panda import MODEL_PATH, XLA_CPU_OPTIONS, PandaReach
+from envs.panda import MODEL_PATH, XLA_CPU_OPTIONS, PandaReach, arm_alone
 from envs.panda_analytic import ArmDynamics, PandaReachAnalytic
 
 # float64 needs its own process: the suite runs in float32.
 DYNAMICS_SCRIPT = """
 import json
 import jax, jax.numpy as jnp, mujoco, numpy as np
-from envs.panda import MODEL_PATH
+from envs.panda import MODEL_PATH, arm_alone
 from envs.panda_analytic import ArmDynamics
 
 def errors(model, states):
@@ -54,7 +57,7 @@ def errors(model, states):
             worst[name] = max(worst[name], rel(ours[name][i], value))
     return worst
 
-model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+model = arm_alone(mujoco.MjModel.from_xml_path(str(MODEL_PATH)))  # the table's contact off
 rng = np.random.default_rng(0)
 n = 300
 low, high = model.jnt_range.T
@@ -74,7 +77,7 @@ for joint, damping in zip(spec.joints, rng.uniform(0.5, 5.0, 7)):
 for actuator in spec.actuators[::2]:
     actuator.ctrllimited = 0
 result["damped, some ctrl unlimited, gravcomp 0.5"] = errors(
-    spec.compile(), tuple(x[:50] for x in states))
+    arm_alone(spec.compile()), tuple(x[:50] for x in states))
 print(json.dumps(result))
 """
 
@@ -121,17 +124,32 @@ def _random_states(env, key, n):
     return state.replace(pipeline_state=state.pipeline_state.replace(qvel=v))
 
 
+# A step that starts and ends with the fingers this far above the table top does not
+# touch it in between: a step moves the ee at most 0.1 m (test_panda_motion), mostly
+# along the action, and no state below dips this deep and comes back.
+CLEAR_M = 0.03
+
+
 @pytest.mark.slow  # the scripted episodes below compare the same float32 steps in use
 def test_one_step_follows_the_mjx_panda_in_float32(envs, steps):
-    """One env step (20 substeps and the IK) from 64 random states and actions."""
+    """One env step (20 substeps and the IK) from 64 random states and actions, of which
+    those whose fingers stay 3 cm above the table (the closed form has none)."""
     key, action_key = jax.random.split(jax.random.PRNGKey(3))
     actions = jax.random.uniform(action_key, (BATCH, 3), minval=-1, maxval=1)
     results = []
     for env, step in zip(envs, steps, strict=True):
-        state = step(_random_states(env, key, BATCH), actions)
+        start = _random_states(env, key, BATCH)
+        state = step(start, actions)
         results.append(
             (state.pipeline_state.qpos, state.pipeline_state.qvel, state.obs, state.reward)
         )
+    clear = np.minimum(
+        envs[0].table_clearance(start.pipeline_state.qpos), envs[0].table_clearance(results[0][0])
+    )
+    above = clear > CLEAR_M
+    print(f"{above.sum()} of {BATCH} steps 3 cm above the table")
+    assert above.sum() >= BATCH // 2  # measured 58
+    results = [tuple(x[above] for x in r) for r in results]
     (q_mjx, v_mjx, obs_mjx, r_mjx), (q_ours, v_ours, obs_ours, r_ours) = results
     errors = {
         "qpos": float(jnp.abs(q_ours - q_mjx).max()),
@@ -147,20 +165,34 @@ def test_one_step_follows_the_mjx_panda_in_float32(envs, steps):
 
 
 def test_scripted_episodes_follow_the_mjx_panda(envs, steps):
-    """64 50-step episodes of the scripted policy clip((goal - ee) / 0.05, -1, 1)."""
+    """64 50-step episodes of the scripted policy clip((goal - ee) / 0.05, -1, 1), of
+    which those whose fingers stay above the table (the closed form has none)."""
     keys = jax.random.split(jax.random.PRNGKey(4), BATCH)
     trajectories = []
     for env, step in zip(envs, steps, strict=True):
         state = jit(jax.vmap(env.reset))(keys)
-        ee, rewards = [], []
+        ee, rewards, clearance = [], [], []
         for _ in range(env.episode_length):  # a Python loop: one compile of the step
             obs = state.obs
             action = jnp.clip((env.desired_goal(obs) - env.achieved_goal(obs)) / 0.05, -1, 1)
             state = step(state, action)
             ee.append(state.obs[:, :3])
             rewards.append(state.reward)
-        trajectories.append((np.stack(ee), np.stack(rewards)))
-    (ee_mjx, r_mjx), (ee_ours, r_ours) = trajectories
+            clearance.append(env.table_clearance(state.pipeline_state.qpos))
+        trajectories.append((np.stack(ee), np.stack(rewards), np.stack(clearance)))
+    (ee_mjx, r_mjx, clear_mjx), (ee_ours, r_ours, clear_ours) = trajectories
+    # MJX's fingers stop on the table (its soft contact lets them 7 mm in at most, on
+    # landing); the closed form's pass through. Compare the episodes that stay 1 cm
+    # above it in both.
+    above = (np.minimum(clear_mjx, clear_ours) > 0.01).all(axis=0)
+    print(f"{above.sum()} of {BATCH} scripted episodes 1 cm above the table; lowest clearance "
+          f"MJX {clear_mjx.min():.4f} m, closed form {clear_ours.min():.4f} m")  # fmt: skip
+    # measured 52: 11 of the 64 touch the table (the policy's saturated approach to a low
+    # goal lands the fingers on it, as held -z does), MJX's at most 4.7 mm deep, the
+    # closed form's 5.7 cm through it
+    assert above.sum() >= BATCH // 2
+    assert clear_mjx.min() > -0.01  # MJX's fingers stop at the table
+    ee_mjx, r_mjx, ee_ours, r_ours = (x[:, above] for x in (ee_mjx, r_mjx, ee_ours, r_ours))
     error = float(np.abs(ee_ours - ee_mjx).max())
     print(f"scripted episodes: max ee difference {error:.1e} m, rewards equal "
           f"{float((r_ours == r_mjx).mean()):.4f}")  # fmt: skip
@@ -172,9 +204,16 @@ def test_scripted_episodes_follow_the_mjx_panda(envs, steps):
 
 
 def _edited(edit):
-    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    model = arm_alone(mujoco.MjModel.from_xml_path(str(MODEL_PATH)))
     edit(model)
     return model
+
+
+def test_refuses_the_reach_model_with_its_table_contact():
+    """The MJX env's model, fingers-table contact on: the equations have no contacts
+    (the envs build their ArmDynamics from `arm_alone`, contacts off)."""
+    with pytest.raises(ValueError, match="contacts and joint limits disabled"):
+        ArmDynamics.from_model(mujoco.MjModel.from_xml_path(str(MODEL_PATH)))
 
 
 @pytest.mark.parametrize(
@@ -200,7 +239,7 @@ def test_refuses_a_model_that_the_equations_do_not_describe(edit, message):
 
 
 def test_reads_the_panda_as_seven_links_with_the_hand_on_the_last():
-    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    model = arm_alone(mujoco.MjModel.from_xml_path(str(MODEL_PATH)))
     arm = ArmDynamics.from_model(model)
     hand, link7 = model.body("hand").id, model.body("link7").id
     assert arm.n == 7

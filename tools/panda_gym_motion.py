@@ -8,8 +8,11 @@ For each env, `ee` control:
 (b) uniform random actions in [-1, 1]^3 over many episodes: moved / commanded per step,
     where commanded is the ee target's offset after the z >= 0 clip (both tasks clip
     it), its mean over all steps and over the steps that start and end at least 3 cm
-    above the table (below that panda-gym's fingers touch its table; our model has no
-    contacts), the largest step, whether anything was NaN;
+    above the table (below that panda-gym's fingers touch its table), the largest step,
+    whether anything was NaN; for ours, how often the fingers end a step below the
+    table top (the MJX env's touch it, the closed form's pass through it);
+(d) ours only: the scripted policy clip((goal - ee) / 0.05, -1, 1) toward the reset's
+    goals (the goal box), how often its fingers end a step below the table top;
 (c) panda-gym's random-action states replayed through ours: the same joint angles,
     joint speeds and action, one step; ours moved / commanded beside panda-gym's on
     the same states, and how far the two displacements differ.
@@ -37,6 +40,7 @@ ENVS = ("panda-reach", "panda-reach-analytic")
 # The six saturated actions of (a): +x, -x, +y, -y, +z, -z.
 SATURATED = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 TABLE_CLEARANCE = 0.03  # m: panda-gym's fingers touch its table when the ee is lower
+DOWN = 5  # SATURATED's row of -z: the fingers stop on the table (ours with MJX's contact)
 EE_STEP = 0.05  # m per unit action, in both tasks
 EPISODE_LENGTH = 50
 # What the replay (c) keeps of each panda-gym step: joint angles and speeds before it,
@@ -98,18 +102,35 @@ def saturated_summary(ee: np.ndarray) -> dict:
         "any_nan": bool(not np.isfinite(moved).all()),
         "lowest_z_m": np.round(ee[:, :, 2].min(axis=1), 4).tolist(),
         "end_m": np.round(ee[:, -1], 4).tolist(),
+        "down_ee_m": np.round(ee[DOWN], 5).tolist(),  # the -z episode's ee, every step
     }
 
 
-def _ee_rollout(env, start, actions):
-    """ee positions `[batch, steps + 1, 3]` from `start` under `actions [steps, batch, 3]`."""
+def below_table(clearance: np.ndarray) -> dict:
+    """How often the fingers end a step below the table top, from their lowest corner's
+    height `[episodes, steps]` after each step (`PandaReach.table_clearance`)."""
+    below = clearance < 0.0
+    return {
+        "steps_fraction": float(below.mean()),
+        "episodes_fraction": float(below.any(axis=1).mean()),
+        "lowest_clearance_m": float(clearance.min()),
+    }
+
+
+def _ee_rollout(env, start, actions, scripted=False):
+    """ee positions `[batch, steps + 1, 3]` from `start` under `actions [steps, batch, 3]`
+    (with `scripted`, clip((goal - ee) / 0.05, -1, 1) instead), and the fingers' table
+    clearance after each step `[batch, steps]`."""
 
     def body(state, action):
+        if scripted:
+            obs = state.obs
+            action = jnp.clip((env.desired_goal(obs) - env.achieved_goal(obs)) / EE_STEP, -1, 1)
         state = jax.vmap(env.step)(state, action)
-        return state, state.obs[:, :3]
+        return state, (state.obs[:, :3], env.table_clearance(state.pipeline_state.qpos))
 
-    _, ee = jax.lax.scan(body, start, actions)
-    return jnp.concatenate([start.obs[None, :, :3], ee]).transpose(1, 0, 2)
+    _, (ee, clearance) = jax.lax.scan(body, start, actions)
+    return jnp.concatenate([start.obs[None, :, :3], ee]).transpose(1, 0, 2), clearance.T
 
 
 def measure_ours(env, args: Args) -> dict:
@@ -119,7 +140,7 @@ def measure_ours(env, args: Args) -> dict:
     def saturated():
         start = jax.vmap(env.reset)(jax.random.split(key_goals, len(SATURATED)))
         actions = jnp.broadcast_to(jnp.asarray(SATURATED, jnp.float32), (EPISODE_LENGTH, 6, 3))
-        return _ee_rollout(env, start, actions)
+        return _ee_rollout(env, start, actions)[0]
 
     @jax.jit
     def random():
@@ -127,11 +148,22 @@ def measure_ours(env, args: Args) -> dict:
         actions = jax.random.uniform(
             key_actions, (EPISODE_LENGTH, args.episodes, 3), minval=-1.0, maxval=1.0
         )
-        return _ee_rollout(env, start, actions), actions.transpose(1, 0, 2)
+        return *_ee_rollout(env, start, actions), actions.transpose(1, 0, 2)
 
-    ee, actions = (np.asarray(x, np.float64) for x in random())
-    return {"saturated": saturated_summary(np.asarray(saturated(), np.float64)),
-            "random": motion_summary(ee, actions)}  # fmt: skip
+    @jax.jit
+    def scripted():
+        start = jax.vmap(env.reset)(jax.random.split(key_goals, args.episodes))
+        return _ee_rollout(env, start, jnp.zeros((EPISODE_LENGTH, args.episodes, 3)), True)[1]
+
+    ee, clearance, actions = (np.asarray(x, np.float64) for x in random())
+    return {
+        "saturated": saturated_summary(np.asarray(saturated(), np.float64)),
+        "random": {**motion_summary(ee, actions), "fingers_below_table": below_table(clearance)},
+        "scripted_to_goal_box": {
+            "episodes": args.episodes,
+            "fingers_below_table": below_table(np.asarray(scripted(), np.float64)),
+        },
+    }
 
 
 def replay(env, record: dict) -> dict:
@@ -278,6 +310,13 @@ def print_table(result: dict) -> None:
         for action, low, end in zip(r["saturated"]["actions"], r["saturated"]["lowest_z_m"],
                                     r["saturated"]["end_m"], strict=True):  # fmt: skip
             print(f"{name} {action}: lowest z {low:.4f} m, ends at {end}")
+        for key, part in (("random", r["random"]), ("scripted", r.get("scripted_to_goal_box"))):
+            if part and "fingers_below_table" in part:
+                below = part["fingers_below_table"]
+                print(f"{name} {key}: fingers below the table top after "
+                      f"{below['steps_fraction']:.4f} of steps, in "
+                      f"{below['episodes_fraction']:.3f} of episodes, lowest "
+                      f"{below['lowest_clearance_m']:.4f} m")  # fmt: skip
         if "replay_of_panda_gym_states" in r:
             rep = r["replay_of_panda_gym_states"]
             difference = rep["displacement_difference_m"]["median"]

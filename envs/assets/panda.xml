@@ -12,14 +12,20 @@
   kg each are welded into the hand. No armature or joint damping, as in PyBullet.
   Over panda-gym's states the joint-space mass matrix equals PyBullet's
   (calculateMassMatrix) to 2e-8 relative.
-  Geoms are coarse capsules/boxes, visual only: contacts are disabled, since
-  reaching needs none and MJX then skips collision detection (panda-gym's table
-  does collide: its fingers touch it when the ee is within about 2 cm).
+  Geoms are coarse capsules/boxes, visual only (contype = conaffinity = 0), but
+  for one contact pair: the closed fingers' collision box (panda_push.xml's, around
+  panda-gym's finger meshes) with the table top, a plane at z = 0 (panda-gym's
+  table, 1.1 x 0.7 x 0.4 centred at x = -0.3, top z = 0, as push's plane: it ends
+  nowhere), friction 0.5 (Bullet's product of the fingers' 1.0 and the table's
+  0.5), so that the fingers stop on the table as panda-gym's do. MJX tests that one
+  box-plane pair in every 2 ms step; its solver works only while they touch.
   Gravity is on and uncompensated: the motors hold the arm, within their force
   limits, as in PyBullet.
   Joint limits: kept as joint ranges (TASKS.md's), enforced by clipping the joint
-  targets instead of by limit constraints (flag limit="disable"): with no
-  constraint at all MJX skips its constraint solver.
+  targets instead of by limit constraints (flag limit="disable"), which would run
+  the constraint solver in every step. Solver (for the fingers' contact):
+  panda_push.xml's, Newton, at most 8 iterations of 5 line-search steps, tolerance
+  1e-6; contacts soft (solref 0.02 s), the cone pyramidal.
   Actuators: torque motors with panda-gym's force limits (its joint_forces, N m),
   as ctrlrange. The env computes their torques every 2 ms step (envs/arm.py,
   ArmDynamics.motor_torques): those of PyBullet's position-control motors, which
@@ -29,8 +35,9 @@
 -->
 <mujoco model="mjxher_panda">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="0.002" gravity="0 0 -9.81" integrator="implicitfast">
-    <flag contact="disable" limit="disable"/>
+  <option timestep="0.002" gravity="0 0 -9.81" integrator="implicitfast" cone="pyramidal"
+          iterations="8" ls_iterations="5" tolerance="1e-6">
+    <flag limit="disable"/>
   </option>
   <default>
     <joint axis="0 0 1" armature="0" damping="0"/>
@@ -38,10 +45,14 @@
     <default class="dark">
       <geom rgba="0.25 0.25 0.25 1"/>
     </default>
+    <default class="collision">
+      <geom type="box" group="3" rgba="1 0.5 0 0.3"/>
+    </default>
   </default>
   <worldbody>
     <light pos="0 0 2" dir="0 0 -1"/>
-    <geom name="table" type="box" pos="-0.1 0 -0.01" size="0.55 0.35 0.01" rgba="0.8 0.8 0.8 1"/>
+    <!-- the table top, z = 0: drawn 1.1 x 0.7, for collisions an unbounded plane -->
+    <geom name="table" type="plane" pos="-0.3 0 0" size="0.55 0.35 0.01" rgba="0.8 0.8 0.8 1"/>
     <body name="link0" pos="-0.6 0 0">
       <inertial pos="-0.041 0 0.05" mass="0.63" diaginertia="0.0032 0.0039 0.0043"/>
       <geom type="capsule" fromto="0 0 0.05 0 0 0.14" size="0.06"/>
@@ -85,6 +96,8 @@
                       <geom type="box" pos="0 0.008 0.0834" size="0.01 0.008 0.023" class="dark"/>
                       <geom type="box" pos="0 -0.008 0.0834" size="0.01 0.008 0.023" class="dark"/>
                       <site name="grasp" pos="0 0 0.105" size="0.01" rgba="0 1 0 1"/>
+                      <!-- the two closed fingers' collision box (panda_push.xml's); group 3 -->
+                      <geom name="fingers_collision" class="collision" pos="0 0 0.0853" size="0.0105 0.02 0.0269"/>
                     </body>
                   </body>
                 </body>
@@ -99,6 +112,9 @@
       <geom type="sphere" size="0.02" rgba="0.1 0.9 0.1 0.3"/>
     </body>
   </worldbody>
+  <contact>
+    <pair geom1="fingers_collision" geom2="table" condim="3" friction="0.5 0.5"/>
+  </contact>
   <actuator>
     <motor name="joint1" joint="joint1" ctrlrange="-87 87"/>
     <motor name="joint2" joint="joint2" ctrlrange="-87 87"/>
