@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import mujoco
 from brax.envs.base import State
 from mujoco import mjx
+from mujoco.mjx._src import solver as mjx_solver
 
 from envs.panda import PandaReach
 
@@ -106,15 +107,38 @@ class PandaPush(PandaReach):
         target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action)
 
         def substep(_, d):
-            # The motors see the arm alone (its mass matrix and bias forces); the
-            # cube's push on the fingers acts through the contact solver.
-            ctrl = self._motor_torques(d.qpos[:N_ARM], d.qvel[:N_ARM], target)
-            return mjx.step(self.model, d.replace(ctrl=ctrl))
+            return self._physics_step(d, lambda d: self._arm_torques(d, target))
 
         data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
         obs = self._observation(data)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
+
+    def _physics_step(self, data: mjx.Data, control) -> mjx.Data:
+        """mjx.step (implicitfast, no sensors), its inputs set by `control(data) -> data`
+        between MJX's velocity and actuation stages: there MJX has computed the mass
+        matrix and bias forces at this state, which the motors need too."""
+        m = self.model
+        data = control(mjx.fwd_velocity(m, mjx.fwd_position(m, data)))
+        data = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, data))
+        return mjx.implicit(m, mjx_solver.solve(m, data))
+
+    def _arm_torques(self, data: mjx.Data, target: jax.Array) -> mjx.Data:
+        """`data` with ctrl the motors' torques toward `target`, from the arm's block of
+        MJX's mass matrix and bias forces: the motors see the arm alone (the cube is a
+        tree of its own, so the block is the arm's M and c + g, as ArmDynamics.dynamics
+        computes them); the cube's push on the fingers acts through the contact solver."""
+        qpos, qvel, dynamics = self._arm_state(data)
+        return data.replace(ctrl=self._motor_torques(qpos, qvel, target, dynamics))
+
+    def _arm_state(self, data: mjx.Data):
+        """The arm's joint angles, speeds, and (M, bias) from MJX, as motor_torques takes
+        them (nested lists of scalars)."""
+        matrix = data._impl.M[:N_ARM, :N_ARM]
+        bias = data.qfrc_bias[:N_ARM]
+        dynamics = ([[matrix[i, j] for j in range(N_ARM)] for i in range(N_ARM)],
+                    [bias[i] for i in range(N_ARM)])  # fmt: skip
+        return data.qpos[:N_ARM], data.qvel[:N_ARM], dynamics
 
     def _observation(self, data: mjx.Data) -> jax.Array:
         return self._observation_of(data.qpos, data.qvel, data.mocap_pos[0])

@@ -16,7 +16,7 @@ from reach_arm import assert_arm_is_reach_arm
 
 from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush, euler_from_quaternion
-from tools.object_tasks.episodes import jit, scripted_rollout
+from tools.object_tasks.episodes import jit, resting_cube_motion, scripted_rollout
 from tools.object_tasks.push import c_episode, c_scripted_states, one_step_errors, scripted_action
 
 REFERENCE = Path(__file__).parent / "reference"
@@ -108,6 +108,16 @@ def test_scripted_pusher_solves_the_task(scripted):
     assert success >= 0.875
     assert np.all(obs[:, :, 8] > 0.0)  # the cube stayed on the table
     assert np.all(obs[:, :, 2] > -0.005)  # the ee: the fingers on the table hold it up
+
+
+def test_resting_cube_stays_put(scripted):
+    """Until the arm comes near, each cube rests where it was set: it sinks into the
+    soft table (0.1 mm at most, settling from its reset) and does not drift."""
+    obs0, obs, _ = scripted
+    sink, drift, steps = resting_cube_motion(obs0, obs, EE, OBJECT, 0.02)
+    print(f"resting cube over {steps} steps: sink {sink:.2e} m, drift {drift:.2e} m")
+    assert steps >= 2 * EPISODES  # the first two steps at least, in every episode
+    assert 0.0 <= sink < 2e-4 and drift < 1e-5  # measured 1.0e-4 (its settling), 2.4e-8
 
 
 def pushing_episodes(scripted, n):

@@ -11,6 +11,17 @@ from envs.panda import XLA_CPU_OPTIONS
 from envs.panda_push import N_ARM
 
 
+def resting_cube_motion(obs0, obs, ee, cube, rest_z: float) -> tuple[float, float, int]:
+    """How far each cube sank below `rest_z` and drifted in xy, over the steps before
+    the ee first came below 8 cm (fingertips 7 mm lower: above any upright cube's top
+    at 4 cm): the largest over the batch, (sink, drift) m, and the steps counted."""
+    high = np.cumprod(obs[:, :, ee][..., 2] > 0.08, axis=1).astype(bool)
+    z, xy = obs[:, :, cube][..., 2], obs[:, :, cube][..., :2]
+    sink = np.where(high, rest_z - z, -np.inf).max()
+    drift = np.where(high, np.linalg.norm(xy - obs0[:, None, cube][..., :2], axis=-1), 0.0)
+    return sink, drift.max(), int(high.sum())
+
+
 def jit(fn):
     """jax.jit without XLA's new CPU fusion emitters (envs/panda.py says why)."""
     return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
