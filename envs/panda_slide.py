@@ -12,7 +12,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State
-from mujoco import mjx
 
 from envs.panda_push import N_ARM, PandaPush, _rotate
 
@@ -63,12 +62,12 @@ class PandaSlide(PandaPush):
         target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action)
 
         def substep(_, d):
+            # the table plane moves before the collision stage sees it
             d = d.replace(
-                ctrl=self._motor_torques(d.qpos[:N_ARM], d.qvel[:N_ARM], target),
                 xfrc_applied=self._damping(d.qpos, d.qvel),
                 mocap_pos=d.mocap_pos.at[1].set(self._table_top(d.qpos)),
             )
-            return mjx.step(self.model, d)
+            return self._physics_step(d, lambda d: self._arm_torques(d, target))
 
         data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
         obs = self._observation(data)
