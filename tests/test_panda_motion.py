@@ -1,16 +1,20 @@
-"""The Panda's ee control moves as panda-gym's: bounded at the workspace's edge, and as
-far per step as PyBullet's motors move panda-gym's arm for random actions.
+"""The Panda's ee control moves as panda-gym's: bounded at the workspace's edge, as far
+per step as PyBullet's motors move panda-gym's arm for random actions, and stopped by
+the table under held -z.
 
 panda-gym's figures come from tools/panda_gym_motion.py's committed results
 (PyBullet is not a test dependency); ours are measured here with the same functions.
 """
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from panda_gym_reference import panda_gym_motion
 
 from envs import make_env
-from tools.panda_gym_motion import Args, measure_ours
+from envs.panda import XLA_CPU_OPTIONS, PandaReach
+from tools.panda_gym_motion import DOWN, EPISODE_LENGTH, SATURATED, Args, measure_ours
 
 # Over panda-gym's 10,000 random steps its ee moved at most 0.083 m, ours 0.096 m (the
 # arm's speed carries over between steps); held saturated actions, 0.059 m in both.
@@ -52,3 +56,37 @@ def test_slows_down_at_the_edge_of_reach_as_panda_gym(motion):
     step_theirs = np.array(panda_gym_motion()["saturated"]["step_m"][0])
     assert np.abs(step_ours[:20] - step_theirs[:20]).max() < 0.005, name
     assert (np.diff(step_ours[:20]) < 1e-4).all(), name  # never speeds up at the edge
+
+
+def test_held_down_stops_on_the_table_as_panda_gym():
+    """Held -z from the neutral pose, on the MJX env (the closed form has no table):
+    panda-gym's fingers land on its table at step 4 and rest there, the ee at z = 3.9
+    mm (Bullet lets them 4.4 mm into it), sliding +x by 1 mm a step under the clipped
+    target. Ours land at step 4 too and rest with the ee at 7.1 mm (the fingers' box
+    reaches 7.2 mm past the grasp target; MuJoCo's soft contact lets it 0.1 mm in,
+    6.6 mm on landing); before the table our ee passed through it to z = -6.7 cm and
+    ended 15 cm from panda-gym's."""
+    env = PandaReach()
+    start = env.reset(jax.random.PRNGKey(0))
+    options = XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None
+
+    def step(state, _):
+        state = env.step(state, jnp.asarray(SATURATED[DOWN], jnp.float32))
+        return state, state.obs[:3]
+
+    episode = jax.jit(
+        lambda state: jax.lax.scan(step, state, None, length=EPISODE_LENGTH)[1],
+        compiler_options=options,
+    )
+    ours = np.concatenate([np.asarray(start.obs[None, :3]), np.asarray(episode(start))])
+    theirs = np.array(panda_gym_motion()["saturated"]["down_ee_m"])
+    gap = np.linalg.norm(ours - theirs, axis=-1)
+    step_gap = np.abs(np.linalg.norm(np.diff(ours, axis=0), axis=-1)
+                      - np.linalg.norm(np.diff(theirs, axis=0), axis=-1))  # fmt: skip
+    print(f"held -z: lowest z {ours[:, 2].min():.4f} m (panda-gym {theirs[:, 2].min():.4f}), "
+          f"ends at {np.round(ours[-1], 4)} (panda-gym {np.round(theirs[-1], 4)}), "
+          f"{gap[-1]:.4f} m apart; per-step displacement gap {step_gap.max():.4f} m")  # fmt: skip
+    assert ours[:, 2].min() > -0.002  # the ee stays above the table (measured -0.2 mm)
+    assert np.abs(ours[10:, 2] - theirs[10:, 2]).max() < 0.005  # at rest: measured 3.2 mm
+    assert gap[-1] < 0.012  # measured 8.5 mm, most of it along x (the slide)
+    assert step_gap.max() < 0.004  # measured 2.8 mm (the first step, as in test_panda_env)
