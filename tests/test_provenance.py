@@ -2,7 +2,7 @@
 
 import subprocess
 
-from mjxher.host.provenance import commit
+from mjxher.host.provenance import ROOT, commit
 
 
 def test_commit_is_marked_dirty_when_tracked_files_differ_from_head(tmp_path, monkeypatch):
@@ -23,3 +23,7 @@ def test_commit_is_marked_dirty_when_tracked_files_differ_from_head(tmp_path, mo
     assert commit(tmp_path) == f"{head}-dirty"
     monkeypatch.setenv("MJXHER_COMMIT", "abc1234")
     assert commit(tmp_path) == "abc1234"
+
+
+def test_the_root_that_provenance_reads_is_the_repository():
+    assert (ROOT / "pyproject.toml").is_file() and (ROOT / "mjxher" / "host").is_dir(), ROOT

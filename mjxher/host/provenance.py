@@ -10,7 +10,7 @@ from pathlib import Path
 
 import jax
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository: mjxher/host/ is two below
 
 
 def commit(root: Path = ROOT) -> str:
