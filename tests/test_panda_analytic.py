@@ -148,7 +148,7 @@ def test_one_step_follows_the_mjx_panda_in_float32(envs, steps):
     )
     above = clear > CLEAR_M
     print(f"{above.sum()} of {BATCH} steps 3 cm above the table")
-    assert above.sum() >= BATCH // 2  # measured 58
+    assert above.sum() >= BATCH // 2  # measured 58 (the fingers below the table in 6)
     results = [tuple(x[above] for x in r) for r in results]
     (q_mjx, v_mjx, obs_mjx, r_mjx), (q_ours, v_ours, obs_ours, r_ours) = results
     errors = {
@@ -157,8 +157,9 @@ def test_one_step_follows_the_mjx_panda_in_float32(envs, steps):
         "ee": float(jnp.abs(obs_ours[:, :3] - obs_mjx[:, :3]).max()),
     }
     print("one step, closed form vs MJX (float32), max abs:", errors)
-    # measured 4.8e-7 rad, 2.4e-7 m and 4.8e-5 rad/s: float32 rounding in two orders
-    # of arithmetic (the servos pull at up to 1e5 N m/rad, so speeds show it most)
+    # measured 1.9e-6 rad, 5.4e-7 m and 9.2e-5 rad/s (58 of the 64 steps): float32
+    # rounding in two orders of arithmetic (the servos pull at up to 1e5 N m/rad, so
+    # speeds show it most)
     assert errors["qpos"] < 1e-5 and errors["ee"] < 1e-5
     assert errors["qvel"] < 1e-3
     np.testing.assert_array_equal(r_ours, r_mjx)

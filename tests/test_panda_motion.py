@@ -60,12 +60,12 @@ def test_slows_down_at_the_edge_of_reach_as_panda_gym(motion):
 
 def test_held_down_stops_on_the_table_as_panda_gym():
     """Held -z from the neutral pose, on the MJX env (the closed form has no table):
-    panda-gym's fingers land on its table at step 4 and rest there, the ee at z = 3.9
-    mm (Bullet lets them 4.4 mm into it), sliding +x by 1 mm a step under the clipped
-    target. Ours land at step 4 too and rest with the ee at 7.1 mm (the fingers' box
-    reaches 7.2 mm past the grasp target; MuJoCo's soft contact lets it 0.1 mm in,
-    6.6 mm on landing); before the table our ee passed through it to z = -6.7 cm and
-    ended 15 cm from panda-gym's."""
+    panda-gym's fingers land on its table at step 4 and rest there, the ee at z = 3.9 mm
+    (Bullet lets them 4.4 mm into it), sliding +x by 1 mm a step under the clipped target
+    (tools/panda_gym_motion.py's committed results). Ours land at step 4 too and rest with
+    the ee at 7.1 mm (the fingers' box reaches 7.2 mm past the grasp target; MuJoCo's soft
+    contact lets it 0.1 mm in, 6.6 mm on landing); before the table our ee passed through it
+    to z = -6.7 cm and ended 15 cm from panda-gym's."""
     env = PandaReach()
     start = env.reset(jax.random.PRNGKey(0))
     options = XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None
@@ -88,5 +88,5 @@ def test_held_down_stops_on_the_table_as_panda_gym():
           f"{gap[-1]:.4f} m apart; per-step displacement gap {step_gap.max():.4f} m")  # fmt: skip
     assert ours[:, 2].min() > -0.002  # the ee stays above the table (measured -0.2 mm)
     assert np.abs(ours[10:, 2] - theirs[10:, 2]).max() < 0.005  # at rest: measured 3.2 mm
-    assert gap[-1] < 0.012  # measured 8.5 mm, most of it along x (the slide)
+    assert gap[-1] < 0.012  # measured 8.8 mm, most of it along x (the slide)
     assert step_gap.max() < 0.004  # measured 2.8 mm (the first step, as in test_panda_env)
