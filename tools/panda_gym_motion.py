@@ -34,9 +34,7 @@ import numpy as np
 import tyro
 
 from envs import make_env
-from mjxher.host.provenance import provenance, versions
-
-ROOT = Path(__file__).resolve().parents[1]  # the repository (provenance.ROOT is mjxher/)
+from mjxher.host.provenance import ROOT, provenance, versions
 
 ENVS = ("panda-reach", "panda-reach-analytic")
 # The six saturated actions of (a): +x, -x, +y, -y, +z, -z.
