@@ -2,8 +2,9 @@
 
 PandaPush's task (envs/panda_push.py) with the gripper free: two prismatic fingers, a
 4-D action (the last entry opens or closes them) and goals up to 0.2 m above the
-table. The arm and its control are PandaReach's, unchanged; the fingers get motors
-like PyBullet's position control (`_finger_forces`).
+table. The arm and its control are PandaReach's (the motors' mass matrix the arm's
+block of this model's, with the fingers where they are); the fingers get motors like
+PyBullet's position control (`_finger_forces`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State
-from mujoco import mjx
 
 from envs.panda import PandaReach
 from envs.panda_push import N_ARM, PandaPush, _rotate, euler_from_quaternion
@@ -48,8 +48,8 @@ class PandaPickAndPlace(PandaPush):
     model_path = MODEL_PATH
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
-        # PandaReach's arm model and motor dynamics (panda.xml, fingers welded closed)
-        # drive the arm, as in PandaPush: the motors see the arm alone.
+        # PandaReach's arm control, as in PandaPush: the motors see the arm alone, its
+        # block of MJX's mass matrix and bias forces (the fingers where they are).
         super().__init__(reward_type, threshold, control)
         m = self.mj_model
         self._object_dof = m.jnt_dofadr[m.joint("object").id]
@@ -110,10 +110,16 @@ class PandaPickAndPlace(PandaPush):
         arm_target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action[:-1])
         finger_target = self._finger_targets(data.qpos[FINGERS], action[-1])
 
-        def substep(_, d):
-            arm = self._motor_torques(d.qpos[:N_ARM], d.qvel[:N_ARM], arm_target)
+        def control(d):
+            # the arm's motors from the arm's block of MJX's M and bias: the fingers at
+            # their width, welded for this step (PandaPush._arm_torques)
+            qpos, qvel, dynamics = self._arm_state(d)
+            arm = self._motor_torques(qpos, qvel, arm_target, dynamics)
             fingers = self._finger_forces(d.qpos[FINGERS], d.qvel[FINGERS], finger_target)
-            return mjx.step(self.model, d.replace(ctrl=jnp.concatenate([arm, fingers])))
+            return d.replace(ctrl=jnp.concatenate([arm, fingers]))
+
+        def substep(_, d):
+            return self._physics_step(d, control)
 
         data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
         obs = self._observation(data)

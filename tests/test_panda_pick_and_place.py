@@ -16,7 +16,7 @@ from reach_arm import assert_arm_is_reach_arm
 
 from envs.panda import NEUTRAL
 from envs.panda_pick_and_place import N_ARM, PandaPickAndPlace
-from tools.object_tasks.episodes import scripted_rollout
+from tools.object_tasks.episodes import resting_cube_motion, scripted_rollout
 from tools.object_tasks.pick_and_place import c_episode, one_step_errors, scripted_action
 
 EPISODES = 64
@@ -127,6 +127,16 @@ def test_reset_state(env, scripted):
     np.testing.assert_allclose(obs0[:, 3:6], 0.0, atol=1e-6)
 
 
+def test_resting_cube_stays_put(scripted):
+    """Until the arm comes near, each cube rests where it was set: it sinks into the
+    soft table by micrometres and does not drift (as panda-push's)."""
+    obs0, obs, _ = scripted
+    sink, drift, steps = resting_cube_motion(obs0, obs, EE, OBJECT, 0.02)
+    print(f"resting cube over {steps} steps: sink {sink:.2e} m, drift {drift:.2e} m")
+    assert steps >= 2 * EPISODES  # the first two steps at least, in every episode
+    assert 0.0 <= sink < 2e-4 and drift < 1e-5
+
+
 def test_goal_interface(env, scripted):
     obs = jnp.asarray(scripted[1][:8, 10])
     goal = jnp.asarray(scripted[1][8:16, 10, GOAL])
@@ -184,8 +194,9 @@ def test_c_mujoco_replays_mjx_episode(scripted, c_replay):
     """MJX's 50 steps of a pick and place, replayed in C MuJoCo: the ee, the fingers and
     the cube follow MJX's (the fingers grip and hold the cube in both).
 
-    Measured: the ee to 1.2 mm, the width to 2.5e-5 m, the cube to 2.0 mm (3.0e-4 m at
-    the end)."""
+    Measured: the ee to 0.79 mm, the width to 3.2e-5 m, the cube to 3.9 mm (2.2e-3 m at
+    the end); with the motors' M from panda.xml's welded hand, 1.2 mm, 2.5e-5 m, 2.0 mm
+    (3.0e-4 m)."""
     _, obs, _ = scripted
     c_obs = c_replay[0][1:]
     ee = np.abs(c_obs[:, EE] - obs[0, :, EE]).max()

@@ -2,6 +2,7 @@
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 from envs.panda_pick_and_place import FINGERS, N_ARM
@@ -65,13 +66,17 @@ class PickSim(CSim):
         super().__init__(env)
         self._finger_targets = jit(env._finger_targets)
 
-        def control(qpos, qvel, arm, fingers):
-            """One 2 ms step's ctrl: the arm's motor torques and the fingers' forces."""
-            torques = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], arm)
+        def control(qpos, qvel, matrix, bias, arm, fingers):
+            """One 2 ms step's ctrl: the arm's motor torques (from C's mass matrix and
+            bias forces, the arm's block, as the env takes MJX's) and the fingers' forces."""
+            dynamics = ([[matrix[i, j] for j in range(N_ARM)] for i in range(N_ARM)],
+                        [bias[i] for i in range(N_ARM)])  # fmt: skip
+            torques = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], arm, dynamics)
             forces = env._finger_forces(qpos[FINGERS], qvel[FINGERS], fingers)
             return jnp.concatenate([torques, forces])
 
         self._control = jit(control)
+        self._matrix = np.zeros((self.m.nv, self.m.nv))
 
     def targets(self, action):
         d, x = self.d, jax_float
@@ -79,7 +84,12 @@ class PickSim(CSim):
         return arm, self._finger_targets(x(d.qpos[FINGERS]), x(action[-1]))
 
     def set_inputs(self, targets):
-        self.d.ctrl[:] = self._control(jax_float(self.d.qpos), jax_float(self.d.qvel), *targets)
+        m, d, x = self.m, self.d, jax_float
+        mujoco.mj_fwdPosition(m, d)  # M and the bias forces at this state, as mj_step's
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_fullM(m, d, self._matrix)
+        matrix, bias = x(self._matrix[:N_ARM, :N_ARM]), x(d.qfrc_bias[:N_ARM])
+        d.ctrl[:] = self._control(x(d.qpos), x(d.qvel), matrix, bias, *targets)
 
 
 STATE_FIELDS = ("qpos", "qvel", "ctrl", "qacc_warmstart")
