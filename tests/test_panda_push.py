@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from fresh_process import run_script
+from mujoco import mjx
 from reach_arm import assert_arm_is_reach_arm
 
 from envs.panda import NEUTRAL
@@ -48,6 +49,36 @@ def resets(env):
 def test_arm_is_panda_reach_arm(env):
     """panda_push.xml's arm is panda.xml's: same bodies, joints and motors."""
     assert_arm_is_reach_arm(env.mj_model)
+
+
+def test_motors_see_the_arms_own_dynamics(env):
+    """The mass matrix and bias forces the motors take from MJX's forward pass (the
+    arm's block) are the closed-form arm's (ArmDynamics.dynamics, panda.xml's arm
+    alone), over 64 random states with the cube anywhere, moving: the cube's free joint
+    adds nothing to the arm's block."""
+    keys = jax.random.split(jax.random.PRNGKey(2), 4)
+    n = 64
+    qpos = np.tile(np.concatenate([NEUTRAL, [0.0, 0.0, 0.02, 1.0, 0.0, 0.0, 0.0]]), (n, 1))
+    qpos[:, :7] += np.asarray(jax.random.uniform(keys[0], (n, 7), minval=-0.5, maxval=0.5))
+    qpos[:, 7:9] = np.asarray(jax.random.uniform(keys[1], (n, 2), minval=-0.15, maxval=0.15))
+    qvel = np.asarray(jax.random.uniform(keys[2], (n, 13), minval=-2.0, maxval=2.0))
+
+    def both(q, v):
+        data = mjx.make_data(env.model).replace(qpos=q, qvel=v)
+        data = mjx.fwd_velocity(env.model, mjx.fwd_position(env.model, data))
+        _, _, (matrix, bias) = env._arm_state(data)
+        closed_matrix, closed_bias = env.arm.dynamics(q[:7], v[:7])
+        return (
+            jnp.stack([jnp.stack(r) for r in matrix]),
+            jnp.stack(bias),
+            (jnp.stack([jnp.stack(r) for r in closed_matrix]), jnp.stack(closed_bias)),
+        )
+
+    matrix, bias, (closed_matrix, closed_bias) = jit(jax.vmap(both))(qpos, qvel)
+    m_gap = np.abs(matrix - closed_matrix).max() / np.abs(closed_matrix).max()
+    b_gap = np.abs(bias - closed_bias).max() / np.abs(closed_bias).max()
+    print(f"MJX against the closed form: M {m_gap:.1e}, bias {b_gap:.1e} (relative to the largest)")
+    assert m_gap < 1e-5 and b_gap < 1e-5
 
 
 def test_euler_is_pybullets():
@@ -96,7 +127,8 @@ def test_goal_interface(env, resets):
 def test_scripted_pusher_solves_the_task(scripted):
     """Behind the cube, down, tap it toward the goal: the task is solvable as defined.
 
-    Measured: 90.6% of these 64 episodes in MJX (float32), 92.2% of 64 others; in C
+    Measured: 90.6% of these 64 episodes in MJX (float32; 95.3% since the motors read
+    MJX's M, a change of float32 rounding only), 92.2% of 64 others; in C
     MuJoCo (float64) 61 of these 64 tasks. The bound leaves room for episodes that
     float32 rounding tips either way: in a batch of another size, the same tasks have
     given up to 5 points more or less."""
