@@ -114,14 +114,14 @@ case $step in
     experiments "$(object_job pick-and-place)" ;;
   object-slide)
     experiments "$(object_job slide)" ;;
-  object-envstep)  # the object tasks' env step at 16 and 1,024 envs, push's beside brax's
-    # MJX ant (contacts); 45-55 s of compile per size on an H100 (790ac69)
-    run envstep-push 170 python benchmarks/env_step.py --env panda-push --brax-peer ant \
-      --batch-sizes 16 1024 --out "$out/envstep-push"
-    for task in slide pick-and-place; do
-      run "envstep-$task" 140 python benchmarks/env_step.py --env "panda-$task" \
-        --batch-sizes 16 1024 --out "$out/envstep-$task"
-    done ;;
+  object-envstep)  # the three object tasks' env step at 16, 1,024 and 8,192 envs beside brax's
+    # MJX ant (contacts), one process (its 12 programs compiled at once, then timed), and
+    # one epoch of the report's protocol on push (compile included; the log has its time)
+    run envstep-object 200 python benchmarks/env_step.py --env panda-push panda-slide \
+      panda-pick-and-place --brax-peer ant --batch-sizes 16 1024 8192 --compile-threads 12 \
+      --out "$out/envstep-object"
+    run report-push 200 python train.py report --env panda-push --epochs 1 --no-checkpoint \
+      --out-dir "$out" --run-name report-push ;;
   kstudy-push)  # the k study on push: k final, future, episode x k 1..16, and final (no k),
     # 5 seeds, quick's protocol: 80 runs in one program. On an H100 (790ac69) no epoch
     # finished within 300 s, beside two other sweeps: 40 epochs do not fit one call.
