@@ -1,6 +1,7 @@
 """Env-only throughput and latency: one batched step, and a scanned rollout, per batch size.
 
-    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 --out runs/benchmarks/env
+    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 \
+        --out runs/benchmarks/env
     python benchmarks/env_step.py --env panda-push --brax-peer ant --batch-sizes 16 1024
     python benchmarks/env_step.py --env panda-push panda-slide panda-pick-and-place \
         --brax-peer ant --batch-sizes 16 1024 8192
