@@ -115,11 +115,12 @@ case $step in
   object-slide)
     experiments "$(object_job slide)" ;;
   object-envstep)  # the three object tasks' env step at 16, 1,024 and 8,192 envs beside brax's
-    # MJX ant (contacts), one process (its 12 programs compiled at once, then timed), and
-    # one epoch of the report's protocol on push (compile included; the log has its time)
+    # MJX ant (contacts), one process (its 12 programs compiled at once, then timed; rollouts
+    # of 5 steps: at 8,192 envs a step may take most of a second), and one epoch of the
+    # report's protocol on push (compile included; the log has its time)
     run envstep-object 200 python benchmarks/env_step.py --env panda-push panda-slide \
       panda-pick-and-place --brax-peer ant --batch-sizes 16 1024 8192 --compile-threads 12 \
-      --out "$out/envstep-object"
+      --steps 5 --out "$out/envstep-object"
     run report-push 200 python train.py report --env panda-push --epochs 1 --no-checkpoint \
       --out-dir "$out" --run-name report-push ;;
   kstudy-push)  # the k study on push: k final, future, episode x k 1..16, and final (no k),
