@@ -97,8 +97,8 @@ def main(args: Args) -> None:
         envs.append((name, make_env(name)))
         envs += [(f"{name}[{text}]", env_with_solver(name, parse_solver_variant(text)))
                  for text in args.solver]  # fmt: skip
-    if args.brax_peer:
-        envs.append((f"brax-{args.brax_peer}", brax_env(args.brax_peer)))
+    if args.brax_peer:  # first: a run cut short still has its yardstick
+        envs.insert(0, (f"brax-{args.brax_peer}", brax_env(args.brax_peer)))
     jobs = [(name, env, batch) for name, env in envs for batch in args.batch_sizes]
     columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
     meta = {**provenance(), "steps": args.steps, "compile_threads": args.compile_threads}
