@@ -29,7 +29,7 @@ export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 #   MUJOCO_VERSION=$(sed -n 's/^mujoco==//p' constraints.txt) bash ../shared/tools/gpu_wheels.sh
 # (its jax is the machine's own). Each step's versions go to OUT_DIR/versions.json.
 pinned=$(sed -n 's/^mujoco==//p' constraints.txt)
-python -c "from mjxher.provenance import versions; import json; print(json.dumps(versions()))" \
+python -c "from mjxher.host.provenance import versions; import json; print(json.dumps(versions()))" \
   >"$out/versions.json" || exit 1
 grep -q "\"mujoco-mjx\": \"$pinned\"" "$out/versions.json" \
   || { echo "mujoco-mjx is not constraints.txt's $pinned: $(cat "$out/versions.json")" >&2; exit 1; }
