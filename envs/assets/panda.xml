@@ -23,9 +23,10 @@
   limits, as in PyBullet.
   Joint limits: kept as joint ranges (TASKS.md's), enforced by clipping the joint
   targets instead of by limit constraints (flag limit="disable"), which would run
-  the constraint solver in every step. Solver (for the fingers' contact):
-  panda_push.xml's, Newton, at most 8 iterations of 5 line-search steps, tolerance
-  1e-6; contacts soft (solref 0.02 s), the cone pyramidal.
+  the constraint solver in every step. Solver (for the fingers' one contact pair):
+  Newton, at most 8 iterations of 5 line-search steps, tolerance 1e-6 (lower caps than
+  panda_push.xml's 20 and 10, which its cube needs); contacts soft (solref 0.02 s), the
+  cone pyramidal.
   Actuators: torque motors with panda-gym's force limits (its joint_forces, N m),
   as ctrlrange. The env computes their torques every 2 ms step (envs/arm.py,
   ArmDynamics.motor_torques): those of PyBullet's position-control motors, which
