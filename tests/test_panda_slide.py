@@ -161,7 +161,7 @@ def c_states(env, scripted):
 
 def test_c_mujoco_replays_mjx_episode(scripted, c_states):
     """The first episode's MJX actions replayed with C MuJoCo stepping the physics.
-    Measured: the ee follows MJX's to 3.4e-5 m, the struck puck ends 5.1e-4 m apart."""
+    Measured: the ee follows MJX's to 3.2e-5 m, the struck puck ends 3.4e-4 m apart."""
     _, obs, _ = scripted
     c = c_states[1][1:]
     ee = np.abs(c[:, EE] - obs[0, :, EE]).max(-1)
