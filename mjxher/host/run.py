@@ -89,7 +89,7 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
         rewrite_metrics(run_dir, history)  # drops rows of epochs that no checkpoint holds
 
     def compiling() -> None:
-        print_fn(f"compiling one epoch of {config.env} ({program.trainer.env.reward_type}, "
+        print_fn(f"compiling one epoch of {config.env} ({config.reward}, "
                  f"{config.strategy}, k={config.k}, {config.relabel}) on "
                  f"{jax.devices()[0].platform} ...")  # fmt: skip
 
