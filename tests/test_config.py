@@ -12,6 +12,7 @@ from mjxher.core.trainer import Trainer
 from mjxher.host import grid
 from mjxher.host.grid import SweepConfig, expand, parse_grid, static_key
 from mjxher.host.presets import QUICK, REPORT
+from mjxher.host.programs import program_key
 
 TINY = dict(env="reacher-analytic", cycles=2, episodes=2, updates=2, eval_episodes=4,
             batch_size=32, buffer_capacity=2000, hidden_sizes=(32, 32))  # fmt: skip
@@ -108,15 +109,25 @@ def test_every_program_setting_splits_programs(name, a, b):
     base = TrainConfig()
     runs = [dataclasses.replace(base, **{name: value}) for value in (a, b)]
     assert static_key(runs[0]) != static_key(runs[1])
+    assert program_key(runs[0]) != program_key(runs[1])
+
+
+def test_the_program_key_holds_every_compiled_setting_and_no_resumable_one():
+    base = TrainConfig()
+    assert program_key(dataclasses.replace(base, batch_size=128)) != program_key(base)
+    for name, value in (("seed", 3), ("epochs", 7), ("run_name", "other")):
+        assert program_key(dataclasses.replace(base, **{name: value})) == program_key(base)
 
 
 @pytest.mark.parametrize("name, value", [("k", 8), ("strategy", "final"), ("alpha", 0.1)])
 def test_traced_settings_share_a_program_in_sample_mode_only_where_they_are_traced(name, value):
     other = dataclasses.replace(TrainConfig(), **{name: value})
     assert static_key(other) == static_key(TrainConfig())
+    assert program_key(other) == program_key(TrainConfig())
     insert = dataclasses.replace(TrainConfig(relabel="insert"), **{name: value})
     split = name in ("k", "strategy")  # they set the copies stored in insert mode
     assert (static_key(insert) != static_key(TrainConfig(relabel="insert"))) == split
+    assert (program_key(insert) != program_key(TrainConfig(relabel="insert"))) == split
 
 
 def test_insert_mode_keeps_strategy_and_k_out_of_the_traced_settings():

@@ -117,7 +117,7 @@ def test_the_library_layers_import_one_way():
         allowed = LAYERS[: LAYERS.index(layer) + 1] if layer in LAYERS else LAYERS
         for name in _imported_names(path):
             parts = name.split(".")
-            if parts[0] != "mjxher" or path.name == "__init__.py" and layer == "mjxher":
+            if parts[0] != "mjxher":
                 continue
             if len(parts) < 2 or parts[1] not in allowed:
                 offenders.append(f"{where}: {name}")

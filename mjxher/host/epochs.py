@@ -134,13 +134,14 @@ def train_program(
     print_fn: Callable[[str], None] = print,
 ):
     """The host loop of one run or of a sweep's program, from `restore_program`'s state:
-    compiled once, then epochs `done + 1` to `epochs` (`run_epochs`). Returns the state,
-    the last epoch saved and the status."""
+    compiled once, then epochs `done + 1` to `epochs` (`run_epochs`). Returns the status."""
     if done >= epochs:
-        return state, done, "finished"
+        return "finished"
     with stop.mode(NOW):
         owner.compiling()
         start = time.perf_counter()
         program.compile(state)
         owner.compiled(time.perf_counter() - start)
-    return run_epochs(program.dispatch, state, done, epochs, checkpointer, stop, finish, print_fn)
+    _, _, status = run_epochs(program.dispatch, state, done, epochs, checkpointer, stop, finish,
+                              print_fn)  # fmt: skip
+    return status

@@ -19,10 +19,10 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.core.config import ConfigError, TrainConfig, static_in_insert_mode
 from mjxher.core.trainer import Trainer, distinct_buffers
 from mjxher.host.divergence import finite_state_per_run
-from mjxher.host.grid import TRACED, static_key
+from mjxher.host.grid import TRACED
 from mjxher.host.rundir import MAY_CHANGE_ON_RESUME, config_to_json
 
 # A few programs are kept; each holds its compiled code.
@@ -33,10 +33,11 @@ PROGRAMS_KEPT = 4
 def program_key(run: TrainConfig) -> str:
     """Runs with equal keys can share one compiled program (their traced settings and
     seeds may differ)."""
+    compiled_in = static_in_insert_mode() if run.relabelling().static else ()
     settings = config_to_json(run)
     for name in (*MAY_CHANGE_ON_RESUME, *TRACED, "seed"):
-        settings.pop(name, None)
-    settings["static"] = list(static_key(run))  # strategy and k, where insert mode fixes them
+        if name not in compiled_in:
+            settings.pop(name, None)
     return json.dumps(settings, sort_keys=True)
 
 
@@ -56,10 +57,6 @@ class _Program:
 
     _parts: dict
     hparams: object
-
-    @property
-    def compiled(self) -> bool:
-        return self._parts["compiled"] is not None
 
     def compile(self, state):
         if self._parts["compiled"] is None:

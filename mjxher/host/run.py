@@ -125,8 +125,8 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
         return Epoch(commit)
 
     try:
-        _, _, summary["status"] = train_program(program, state, done, config.epochs, checkpointer,
-                                                stop, owner, finish, print_fn)  # fmt: skip
+        summary["status"] = train_program(program, state, done, config.epochs, checkpointer,
+                                          stop, owner, finish, print_fn)  # fmt: skip
     except KeyboardInterrupt:  # stopped while compiling: a status like any other stop
         summary["status"] = stop.status
     except BaseException as error:

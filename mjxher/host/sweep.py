@@ -136,9 +136,8 @@ def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> 
 
         return Epoch(commit)
 
-    _, _, status = train_program(program, state, done, base.epochs, checkpointer, stop, owner,
-                                 finish, print_fn)  # fmt: skip
-    return status
+    return train_program(program, state, done, base.epochs, checkpointer, stop, owner, finish,
+                         print_fn)  # fmt: skip
 
 
 def _check_stored(out: Path, sweep: SweepConfig, settings: list[dict], programs) -> list[dict]:
