@@ -2,9 +2,9 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: object-train, object-solver, object-push, object-pick-and-place, object-slide,
-# object-envstep, kstudy-push, experiments, exp-reacher, exp-panda, exp-init, exp-k, kablation,
-# panda, panda-analytic, scaling, analytic, envstep, flags, train-flags, precision,
-# mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
+# object-envstep, kstudy-push, kstudy-slide, kstudy-pick-and-place, experiments, exp-reacher,
+# exp-panda, exp-init, exp-k, kablation, panda, panda-analytic, scaling, analytic, envstep,
+# flags, train-flags, precision, mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -123,11 +123,17 @@ case $step in
       --steps 5 --out "$out/envstep-object"
     run report-push 200 python train.py report --env panda-push --epochs 1 --no-checkpoint \
       --out-dir "$out" --run-name report-push ;;
-  kstudy-push)  # the k study on push: k final, future, episode x k 1..16, and final (no k),
-    # 5 seeds, quick's protocol: 80 runs in one program. On an H100 (790ac69) no epoch
-    # finished within 300 s, beside two other sweeps: 40 epochs do not fit one call.
-    experiments "kstudy-push --env panda-push --grid strategy=final,kfinal,future,episode \
-      k=1,2,4,8,16 --seeds 5 --epochs 40 --eval-episodes 200 --no-checkpoint" ;;
+  kstudy-push)  # the k study on push (experiments/kstudy_push.toml): 51 runs, one program
+    # of 15 epochs, longer than one 10-minute call: start it in the background on a warm
+    # machine (EXPERIMENT_LIMIT=1500 setsid nohup bash benchmarks/reproduce.sh kstudy-push
+    # DIR &) and copy runs/gpu's tables in each call (results.csv grows by an epoch at a
+    # time); a study cut short keeps its finished epochs, and the parts of one split with
+    # --grid merge in benchmarks/sweep_markdown.py
+    experiments "kstudy_push experiments/kstudy_push.toml --no-checkpoint" ;;
+  kstudy-slide)  # the same on slide and pick-and-place, 30 epochs each
+    experiments "kstudy_slide experiments/kstudy_slide.toml --no-checkpoint" ;;
+  kstudy-pick-and-place)
+    experiments "kstudy_pick_and_place experiments/kstudy_pick_and_place.toml --no-checkpoint" ;;
   experiments)  # experiments 1 and 2, all seven programs at once
     experiments "${EXP_REACHER[@]}" "${EXP_PANDA[@]}" ;;
   exp-reacher)  # experiment 2: sparse MJX Reacher, final / k final / future, both variants
@@ -240,7 +246,8 @@ case $step in
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
     for each in object-train object-solver object-push object-pick-and-place object-slide \
-      object-envstep kstudy-push experiments exp-reacher exp-panda exp-init exp-k kablation panda \
+      object-envstep kstudy-push kstudy-slide kstudy-pick-and-place experiments exp-reacher \
+      exp-panda exp-init exp-k kablation panda \
       panda-analytic scaling analytic envstep flags train-flags precision mjx-epoch kernels \
       brax-sac brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"
