@@ -10,28 +10,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-# A fresh process gets this long (the slowest takes about 2 minutes on 2 loaded cores).
-# Rarely, on 2 CPU cores, jaxlib 0.10's CPU runtime never finishes a float64 MJX program:
-# every XLA thread idle, the main thread waiting on the result. Such a run is killed and
-# the script run once more.
+# A fresh process gets this long (the slowest takes about 2 minutes on 2 loaded cores);
+# one that has not ended by then is stuck, and fails its test.
 TIMEOUT_S = 420
 
 
 def run_script(script: str, *args, **env_vars: str):
     """Run `script` with `args` and extra environment variables; its last stdout line,
-    parsed as JSON. Fails the test with the script's stderr if it fails, or if it is
-    stuck twice."""
+    parsed as JSON. Fails the test with the script's stderr if it fails or is stuck."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), **env_vars}
     command = [sys.executable, "-c", script, *map(str, args)]
-    for attempt in (1, 2):
-        try:
-            out = subprocess.run(
-                command, env=env, capture_output=True, text=True, cwd=ROOT, timeout=TIMEOUT_S
-            )
-            break
-        except subprocess.TimeoutExpired:
-            print(f"fresh process stuck after {TIMEOUT_S} s (attempt {attempt})", file=sys.stderr)
-            if attempt == 2:
-                raise
+    out = subprocess.run(
+        command, env=env, capture_output=True, text=True, cwd=ROOT, timeout=TIMEOUT_S
+    )
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])

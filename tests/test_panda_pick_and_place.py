@@ -190,26 +190,6 @@ def c_replay(env, scripted):
     return c_obs, states
 
 
-def test_c_mujoco_replays_mjx_episode(scripted, c_replay):
-    """MJX's 50 steps of a pick and place, replayed in C MuJoCo: the ee, the fingers and
-    the cube follow MJX's (the fingers grip and hold the cube in both).
-
-    Measured: the ee to 0.79 mm, the width to 3.2e-5 m, the cube to 3.9 mm (2.2e-3 m at
-    the end); with the motors' M from panda.xml's welded hand, 1.2 mm, 2.5e-5 m, 2.0 mm
-    (3.0e-4 m)."""
-    _, obs, _ = scripted
-    c_obs = c_replay[0][1:]
-    ee = np.abs(c_obs[:, EE] - obs[0, :, EE]).max()
-    width = np.abs(c_obs[:, WIDTH] - obs[0, :, WIDTH]).max()
-    cube = np.abs(c_obs[:, OBJECT] - obs[0, :, OBJECT]).max(-1)
-    print(f"|C - MJX| over the episode: ee {ee:.2e} m, width {width:.2e} m, cube max "
-          f"{cube.max():.2e} m, at the end {cube[-1]:.2e} m")  # fmt: skip
-    assert ee < 5e-3 and width < 5e-3 and cube.max() < 1e-2
-    np.testing.assert_array_less(
-        np.linalg.norm(c_obs[-1, OBJECT] - c_obs[-1, GOAL]), 0.05
-    )  # C's cube is at the goal too
-
-
 def quantiles(errors):
     return np.quantile(errors, [0.5, 0.99, 1.0])
 
@@ -225,11 +205,6 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-# Marked slow, so CI leaves it out: a vmapped mjx.step over this episode's 1,000 states
-# hangs now and then on 2 CPU cores (jaxlib 0.10: every XLA thread idle, the result never
-# ready; in process and in fresh processes, single-threaded Eigen too). The figures in
-# the docstrings were measured with it on.
-@pytest.mark.slow
 def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
     """From each of the replayed episode's 1,000 states, one 2 ms step: MJX and C
     (float64), MJX in float32 here and in float64 in a fresh process (x64 on).

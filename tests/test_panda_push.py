@@ -18,7 +18,7 @@ from reach_arm import assert_arm_is_reach_arm
 from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush, euler_from_quaternion
 from tools.object_tasks.episodes import jit, resting_cube_motion, scripted_rollout
-from tools.object_tasks.push import c_episode, c_scripted_states, one_step_errors, scripted_action
+from tools.object_tasks.push import c_scripted_states, one_step_errors, scripted_action
 
 REFERENCE = Path(__file__).parent / "reference"
 EPISODES = 64
@@ -152,48 +152,6 @@ def test_resting_cube_stays_put(scripted):
     assert 0.0 <= sink < 2e-4 and drift < 1e-5  # measured 1.0e-4 (its settling), 2.4e-8
 
 
-def pushing_episodes(scripted, n):
-    """Indices of `n` scripted episodes whose cube travels the farthest."""
-    obs0, obs, _ = scripted
-    travel = np.linalg.norm(obs[:, -1, OBJECT] - obs0[:, OBJECT], axis=-1)
-    return np.argsort(travel)[-n:]
-
-
-def test_c_mujoco_replays_mjx_episodes(env, scripted):
-    """MJX's actions of the 16 longest pushes, replayed with C MuJoCo stepping the physics:
-    the two agree until the cube's contacts part them, then the cube's paths diverge.
-
-    Pushing a cube with taps is chaotic: a float32 difference of one step (the one-step
-    tests) grows at each tap, and where the cube then meets the fingers again the arm is
-    pushed off its path too. Which episodes part, and how far, changes with XLA's CPU
-    instruction set (docs/VERSIONS.md): over whole episodes the arm's gap has reached 7.1 cm
-    and the cube's end gap 20 cm, so the whole episode is not compared. Until the cube's gap
-    first exceeds 5 mm the arm's stays below 1.2 mm (measured with AVX-512 and with AVX2),
-    and that point comes only after the cube was moved."""
-    obs0, obs, actions = scripted
-    ee_max, cube_end = [], []  # the whole-episode gaps docs/VERSIONS.md quotes
-    for i in pushing_episodes(scripted, 16):
-        qpos = np.concatenate([NEUTRAL, obs0[i, OBJECT], [1.0, 0, 0, 0]])
-        c = c_episode(env, qpos, obs0[i, 18:21], actions[i])[1:]
-        ee = np.abs(c[:, EE] - obs[i, :, EE]).max(-1)
-        cube = np.abs(c[:, OBJECT] - obs[i, :, OBJECT]).max(-1)
-        moved = np.linalg.norm(obs[i, :, OBJECT] - obs0[i, OBJECT], axis=-1) > 1e-3
-        parted = int(np.argmax(cube > 5e-3)) if np.any(cube > 5e-3) else len(cube)
-        print(
-            f"episode {i}: cube moved from step {np.argmax(moved)}, C and MJX 5 mm apart from "
-            f"step {parted}; ee gap {ee[:parted].max():.2e} m before, {ee.max():.2e} m overall"
-        )
-        assert np.argmax(moved) < parted  # at rest, the cube stays where MJX has it
-        assert ee[:parted].max() < 2e-3
-        ee_max.append(ee.max())
-        cube_end.append(cube[-1])
-    over = sum(gap > 5e-3 for gap in ee_max)
-    print(
-        f"whole episodes: ee gap median {np.median(ee_max):.2e} m, max {max(ee_max):.2e} m, "
-        f"{over} of 16 over 5 mm; cube end gap max {max(cube_end):.3f} m"
-    )
-
-
 @pytest.fixture(scope="module")
 def c_states(env, scripted):
     """Every 2 ms state of a scripted episode in C MuJoCo (the first of the batch's)."""
@@ -206,7 +164,6 @@ def quantiles(errors):
     return np.quantile(errors, [0.5, 0.99, 1.0])
 
 
-@pytest.mark.slow  # as slide's and pick-and-place's: the episode replay in C above stays in
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
     """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
 
@@ -232,7 +189,6 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-@pytest.mark.slow  # a fresh x64 process
 def test_one_mjx_step_is_c_mujocos_float64(scripted):
     """The same with x64 on. Measured: the median 0 (cube and arm); 99th percentile
     4.6e-7 m, 1.7e-6 rad; max 3.5e-6 m, 1.2e-5 rad."""

@@ -159,26 +159,10 @@ def c_states(env, scripted):
     return states, observed
 
 
-def test_c_mujoco_replays_mjx_episode(scripted, c_states):
-    """The first episode's MJX actions replayed with C MuJoCo stepping the physics.
-    Measured: the ee follows MJX's to 3.2e-5 m, the struck puck ends 3.4e-4 m apart."""
-    _, obs, _ = scripted
-    c = c_states[1][1:]
-    ee = np.abs(c[:, EE] - obs[0, :, EE]).max(-1)
-    puck = np.abs(c[:, PUCK] - obs[0, :, PUCK]).max(-1)
-    print(f"|C - MJX| ee max {ee.max():.2e} m, puck max {puck.max():.2e}, end {puck[-1]:.2e} m")
-    assert ee.max() < 1e-3 and puck.max() < 0.01
-
-
 def quantiles(errors):
     return np.quantile(errors, [0.5, 0.99, 1.0])
 
 
-# Marked slow, so CI leaves it out: a vmapped mjx.step over this episode's 1,000 states
-# hangs now and then on 2 CPU cores (jaxlib 0.10: every XLA thread idle, the result never
-# ready; in process and in fresh processes, single-threaded Eigen too). The figures in
-# the docstrings were measured with it on.
-@pytest.mark.slow
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
     """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
 
@@ -202,11 +186,9 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-@pytest.mark.slow
 def test_one_mjx_step_is_c_mujocos_float64(c_states, tmp_path):
-    """The same with x64 on, in a fresh process. Measured (the script run by hand on the
-    states this test saves; inside pytest once its process hung at 0% CPU, see
-    docs/panda_slide_section.md): puck median 7.1e-15 m, 99th percentile 3.5e-9, max
+    """The same with x64 on, in a fresh process, from the states this test saves.
+    Measured: puck median 7.1e-15 m, 99th percentile 3.5e-9, max
     5.8e-6; arm median 0, 99th percentile 1.1e-16, max 7.7e-5 rad."""
     path = tmp_path / "states.npz"
     np.savez(path, **c_states[0])

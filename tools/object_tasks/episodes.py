@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from brax.envs.base import State
 from mujoco import mjx
 
 from envs.panda import XLA_CPU_OPTIONS
@@ -27,9 +28,10 @@ def jit(fn):
     return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
 
 
-def jax_float(a) -> jax.Array:
-    """`a` in JAX's precision: float64 with x64 on, else float32."""
-    return jnp.asarray(a, jnp.zeros(()).dtype)
+def jax_float(a) -> np.ndarray:
+    """`a` in JAX's precision (float64 with x64 on, else float32), as numpy: a jitted
+    function takes it as it is (jnp.asarray costs 0.1 ms a call, C episodes make 10^5)."""
+    return np.asarray(a, jax.dtypes.canonicalize_dtype(np.float64))
 
 
 def scripted_rollout(env, policy, keys, timed=False) -> tuple[np.ndarray, ...]:
@@ -119,6 +121,30 @@ def run_c_episode(sim: CSim, qpos: np.ndarray, goal: np.ndarray, act, fields=())
     return np.stack(out), np.stack(taken), {k: np.stack(v) for k, v in states.items()}
 
 
+# jaxlib 0.10's batched Cholesky (MJX's factorizations of M and of the solver's Hessian,
+# nv x nv) splits a batch over XLA's CPU thread pool when batch x nv^3 / 3 >= 200,000 and
+# waits for the parts on a worker of that same pool: when two such factorizations run at
+# once on 2 cores, both workers wait and the program never ends (a vmapped mjx.step over
+# 1,000 states hung about one run in three; `python -m tools.object_tasks.fidelity` runs
+# 32 at a time). Below that size it factorizes inline: vmapped MJX steps here go in
+# chunks of CHUNK states (the tasks' nv is 13 to 15; 32 states stay inline up to nv 26).
+CHUNK = 32
+LAPACK_INLINE_WORK = 200_000
+
+
+def in_chunks(fn, arrays: list[np.ndarray], nv: int) -> list[np.ndarray]:
+    """`fn` (jitted, vmapped) over `arrays` (`[N, ...]` each) CHUNK rows at a time, the
+    last chunk padded: one compiled program for any N. Its outputs, numpy `[N, ...]`."""
+    assert CHUNK * nv**3 // 3 < LAPACK_INLINE_WORK, "chunk too large to factorize inline"
+    n, out = len(arrays[0]), []
+    for start in range(0, n, CHUNK):
+        chunk = [a[start : start + CHUNK] for a in arrays]
+        pad = CHUNK - len(chunk[0])
+        chunk = [jax_float(np.concatenate([a, np.repeat(a[-1:], pad, 0)])) for a in chunk]
+        out.append([np.asarray(x)[: CHUNK - pad] for x in jax.tree.leaves(fn(*chunk))])
+    return [np.concatenate(parts) for parts in zip(*out, strict=True)]
+
+
 def one_step_qpos_errors(env, states: dict, fields, goal=None) -> np.ndarray:
     """From each recorded state (these mjData `fields`, `[N, ...]` each), one mj_step (C)
     and one mjx.step (in JAX's precision): |MJX - C| of qpos after it `[N, nq]`. `goal`:
@@ -141,5 +167,62 @@ def one_step_qpos_errors(env, states: dict, fields, goal=None) -> np.ndarray:
         )
         return mjx.step(env.model, data).qpos
 
-    batch = (jax_float(np.stack(states[k])) for k in fields)
-    return np.abs(np.asarray(jit(jax.vmap(mjx_step))(*batch)) - np.stack(c_qpos))
+    batch = [np.stack(states[k]) for k in fields]
+    (mjx_qpos,) = in_chunks(jit(jax.vmap(mjx_step)), batch, m.nv)
+    return np.abs(mjx_qpos - np.stack(c_qpos))
+
+
+# An env step's state as MJX's env.step reads it: it recomputes ctrl (and slide's applied
+# forces and table plane) in each 2 ms step from these.
+ENV_STEP_FIELDS = ("qpos", "qvel", "qacc_warmstart", "mocap_pos")
+
+
+def c_env_steps(sim: CSim, qpos: np.ndarray, goal: np.ndarray, act) -> tuple[dict, np.ndarray]:
+    """An episode from rest at `qpos` in `sim`, `act(obs, t)` giving step `t`'s action:
+    the state (ENV_STEP_FIELDS) at each env step's start and at the episode's end, `[T +
+    1, ...]` each, with the observations `obs` `[T + 1, obs]`; the actions `[T, act]`."""
+    sim.reset(qpos, goal)
+    states = {name: [] for name in (*ENV_STEP_FIELDS, "obs")}
+    taken = []
+    for t in range(sim.env.episode_length + 1):
+        for name in ENV_STEP_FIELDS:
+            states[name].append(getattr(sim.d, name).copy())
+        states["obs"].append(sim.obs())
+        if t < sim.env.episode_length:
+            taken.append(np.asarray(act(states["obs"][-1], t)))
+            sim.step(taken[-1])
+    return {k: np.stack(v) for k, v in states.items()}, np.stack(taken)
+
+
+class MjxEnvSteps:
+    """The env's own step (`env.step`, n_substeps 2 ms steps with its control) in MJX from
+    states given as ENV_STEP_FIELDS arrays, vmapped, in chunks (`in_chunks`)."""
+
+    def __init__(self, env):
+        self.env = env
+        zero = jnp.zeros(())
+
+        def step(qpos, qvel, warmstart, mocap, action):
+            data = mjx.make_data(env.model).replace(
+                qpos=qpos, qvel=qvel, qacc_warmstart=warmstart, mocap_pos=mocap
+            )
+            obs = jnp.zeros(env.observation_size, qpos.dtype)
+            out = env.step(State(data, obs, zero, zero, {}, {}), action).pipeline_state
+            return out.qpos, out.qvel, out.qacc_warmstart, out.mocap_pos
+
+        self._step = jit(jax.vmap(step))
+        self._observe = jit(jax.vmap(lambda q, v, m: env._observation_of(q, v, m[0])))
+
+    def __call__(self, states: dict, actions: np.ndarray) -> dict:
+        """One env step from each state (`[N, ...]` arrays) under its action `[N, act]`:
+        the states after it (ENV_STEP_FIELDS and `obs`), numpy `[N, ...]`."""
+        inputs = [np.asarray(states[k]) for k in ENV_STEP_FIELDS] + [np.asarray(actions)]
+        out = in_chunks(self._step, inputs, self.env.mj_model.nv)
+        after = dict(zip(ENV_STEP_FIELDS, out, strict=True))
+        after["obs"] = self.observe(after)
+        return after
+
+    def observe(self, states: dict) -> np.ndarray:
+        """The observations of states (ENV_STEP_FIELDS arrays) `[N, obs]`."""
+        fields = ("qpos", "qvel", "mocap_pos")
+        return np.asarray(self._observe(*(jax_float(states[k]) for k in fields)))
