@@ -12,7 +12,7 @@ import pytest
 
 from tools.object_tasks.fidelity import TASKS, MjxEnvSteps, divergence, teacher_forced
 
-TEACHER_EPISODES = 1  # per policy: 150 env steps a task, contacts of three kinds
+TEACHER_EPISODES = 2  # per policy: 300 env steps a task, contacts of three kinds
 DIVERGENCE_EPISODES = 32
 # One env step from C's state, |MJX - C| (arm rad, fingers m, object m, angle rad): the
 # median is float32's rounding (the slide puck's spin about its axis, which friction
