@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from protocols import cli
+from protocols import cli, one_error_line
 
 from mjxher.core.config import TrainConfig
 
@@ -39,6 +39,11 @@ def test_help_documents_every_option():
         (["--relabel", "insert", "--k", "8", "--buffer-capacity", "5000"], "cannot hold one cycle"),
         (["--learning-rate", "inf"], "--learning-rate must be finite"),
         (["--strategy", "kfinal", "--k", "0"], "relabels nothing"),
+        (["--seed", str(2**70)], "--seed must be in [0, 2**32)"),
+        (["--seed", str(2**32 + 5)], "--seed must be in [0, 2**32)"),  # would be seed 5
+        (["--seed", "-1"], "--seed must be in [0, 2**32)"),
+        (["--run-name", ""], "--run-name is empty"),
+        (["--run-name", "  "], "--run-name is empty"),
     ],
 )
 def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
@@ -49,6 +54,35 @@ def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], err
     assert not any(tmp_path.iterdir())  # nothing was written, nothing compiled
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--devices", "-1"], "--devices must be >= 1"),
+        (["--devices", "0"], "--devices must be >= 1"),
+        (["--memory-limit-gb", "nan"], "--memory-limit-gb must be > 0"),
+        (["--memory-limit-gb", "-2"], "--memory-limit-gb must be > 0"),
+        (["--name", ""], "--name is empty"),
+        (["--seeds", "2", "--seed", str(2**32 - 1)], "--seed must be in [0, 2**32)"),
+        (["--num-processes", "0"], "--num-processes must be >= 1"),
+        (["--num-processes", "2", "--process-id", "2"], "--process-id must be in [0, --num"),
+    ],
+)
+def test_bad_sweep_options_give_one_error_line_and_exit_2(args, message, tmp_path):
+    code, _, err = cli("sweep", *args, "--out-dir", tmp_path)
+    assert code == 2
+    assert message in one_error_line(err)
+    assert not any(tmp_path.iterdir())
+
+
+def test_an_experiment_file_that_is_not_utf8_is_refused_with_one_line(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_bytes(b"seeds = 2\n# caf\xe9\n")  # Latin-1, as an editor may save it
+    code, _, err = cli("sweep", path, "--out-dir", tmp_path / "runs")
+    assert code == 2
+    assert "is not UTF-8 text (byte 15)" in one_error_line(err)
+    assert not (tmp_path / "runs").exists()
 
 
 def test_a_bad_value_ends_the_process_with_one_line(tmp_path):

@@ -29,6 +29,9 @@ HIDDEN_DTYPES = get_args(HiddenDtype)
 WeightInit = Literal["lecun_normal", "glorot_uniform"]
 WEIGHT_INITS = get_args(WeightInit)
 
+# jax.random.PRNGKey keeps a seed's low 32 bits (x64 off): 2**32 + 5 is seed 5 again.
+SEED_LIMIT = 2**32
+
 
 class ConfigError(ValueError):
     """A setting that cannot work; the message names it and what would."""
@@ -156,6 +159,10 @@ class TrainConfig:
                 raise ConfigError(
                     f"--{flag} {value!r} is unknown; choose one of {', '.join(choices)}"
                 )
+        if not 0 <= self.seed < SEED_LIMIT:
+            raise ConfigError(f"--seed must be in [0, 2**32), got {self.seed}")
+        if self.run_name is not None and not self.run_name.strip():
+            raise ConfigError("--run-name is empty; give a name, or leave it out for the default")
         if self.k < 0:
             raise ConfigError(f"--k must be >= 0, got {self.k}")
         if self.k == 0 and self.strategy in her.STRATEGIES_WITH_K:

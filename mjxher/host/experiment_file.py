@@ -32,9 +32,13 @@ def _option(name: str, value) -> list[str]:
 def file_options(path: Path) -> list[str]:
     """The command-line options that the TOML file at `path` stands for."""
     try:
-        table = tomllib.loads(path.read_text())
+        table = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as error:
         raise ConfigError(f"experiment file {path}: {error.strerror}") from None
+    except UnicodeDecodeError as error:
+        raise ConfigError(
+            f"experiment file {path} is not UTF-8 text (byte {error.start}); save it as UTF-8"
+        ) from None
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"experiment file {path} is not valid TOML: {error}") from None
     run = table.pop("run", {})

@@ -83,6 +83,26 @@ class SweepConfig:
     """This process's id in [0, num_processes), for jax.distributed.initialize."""
 
 
+def check_options(sweep: SweepConfig) -> None:
+    """Raise `ConfigError` for a sweep's own option that cannot work (the runs' settings
+    are TrainConfig.validate's)."""
+    if sweep.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
+    if sweep.devices is not None and sweep.devices < 1:
+        raise ConfigError(f"--devices must be >= 1, got {sweep.devices}")
+    limit = sweep.memory_limit_gb
+    if limit is not None and not limit > 0:  # nan too; inf: no limit
+        raise ConfigError(f"--memory-limit-gb must be > 0, got {limit}")
+    if sweep.name is not None and not sweep.name.strip():
+        raise ConfigError("--name is empty; give a name, or leave it out for the default")
+    if sweep.num_processes is not None and sweep.num_processes < 1:
+        raise ConfigError(f"--num-processes must be >= 1, got {sweep.num_processes}")
+    if sweep.process_id is not None and not (
+        0 <= sweep.process_id < (sweep.num_processes or sweep.process_id + 1)
+    ):
+        raise ConfigError(f"--process-id must be in [0, --num-processes), got {sweep.process_id}")
+
+
 def parse_grid(grid: tuple[str, ...]) -> dict[str, list]:
     """`("k=1,2", "strategy=final,future")` -> `{"k": [1, 2], "strategy": [...]}`."""
     axes = {}
@@ -149,8 +169,7 @@ def base_buffer_bytes(base: TrainConfig) -> int:
 def expand(sweep: SweepConfig) -> list[TrainConfig]:
     """Every run of the sweep: the grid's cartesian product, then the seeds; all validated.
     Where the grid sweeps k, the strategies without one (none, final) run once per setting."""
-    if sweep.seeds < 1:
-        raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
+    check_options(sweep)
     axes = parse_grid(sweep.grid)
     check_size(sweep, axes)
     runs, kless = [], set()
