@@ -199,6 +199,39 @@ def test_bad_input_gives_one_error_line_and_exit_2(args, message, run_dir, sweep
     assert not (tmp_path / "p.npz").exists()
 
 
+def _hidden_sizes_5(run):
+    text = (run / "config.json").read_text()
+    (run / "config.json").write_text(text.replace('"hidden_sizes": [', '"hidden_sizes": 5, "x": ['))
+
+
+def _replace_metrics_with_other_columns(run):
+    (run / "metrics.jsonl").unlink()
+    (run / "metrics.csv").write_text("step,loss\n1,0.5\n")
+
+
+@pytest.mark.parametrize(
+    "command, damage, message",
+    [
+        ("export", lambda run: (run / "summary.json").write_text("garbage{"), "summary.json ("),
+        ("export", lambda run: (run / "summary.json").write_text("[]"), "holds a JSON list"),
+        ("eval", _hidden_sizes_5, "config.json is damaged: hidden_sizes is 5"),
+        ("export", _hidden_sizes_5, "config.json is damaged: hidden_sizes is 5"),
+        ("eval", _replace_metrics_with_other_columns, "rows lack epoch, eval_success_rate"),
+    ],
+)  # fmt: skip
+def test_a_damaged_run_file_is_one_error_line_and_changes_nothing(
+    command, damage, message, run_dir, tmp_path
+):
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    damage(copy)
+    before = {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()}
+    code, _, err = cli(command, copy, *(["--episodes", "8"] if command == "eval" else []))
+    assert code == 2
+    assert message in one_error_line(err)
+    assert {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()} == before
+
+
 def test_the_command_line_prints_nothing_but_the_error(run_dir):
     """In a fresh process, where orbax's own notices would reach stderr too."""
     done = run_cli("eval", run_dir, "--epoch", "7")

@@ -199,7 +199,8 @@ class Checkpointer:
         skipped = []
         for step in reversed(self.all_steps()):
             if at_most is not None and step > at_most:
-                skipped.append((step, "its metrics were never written"))
+                # a kill between the checkpoint and its rows, or the rows since removed
+                skipped.append((step, f"the metrics files hold epochs up to {at_most} only"))
                 continue
             try:
                 state = self.restore(step, like)

@@ -102,10 +102,30 @@ def config_to_json(config) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(config), default=str))
 
 
-def config_from_json(saved: dict) -> TrainConfig:
-    """The TrainConfig that `config_to_json` wrote (unknown keys are ignored)."""
-    fields = {field.name for field in dataclasses.fields(TrainConfig)}
+def _of_its_kind(value, default) -> bool:
+    """Whether a JSON value can be a setting whose default is `default`."""
+    if default is None:  # an optional number or name
+        return value is None or (isinstance(value, (int, float, str)) and value is not True)
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, int):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(default, float):
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, tuple):
+        return isinstance(value, list) and all(_of_its_kind(v, default[0]) for v in value)
+    return isinstance(value, str)  # names and paths
+
+
+def config_from_json(saved: dict, source: str = "config.json") -> TrainConfig:
+    """The TrainConfig that `config_to_json` wrote (unknown keys are ignored); a
+    `ConfigError` naming `source` for a value that is not of its setting's kind."""
+    fields = {field.name: field for field in dataclasses.fields(TrainConfig)}
     settings = {name: value for name, value in saved.items() if name in fields}
+    for name, value in settings.items():
+        if not _of_its_kind(value, fields[name].default):
+            raise ConfigError(f"{source} is damaged: {name} is {json.dumps(value)}, not a "
+                              f"value of its kind (default {fields[name].default!r})")  # fmt: skip
     if "out_dir" in settings:
         settings["out_dir"] = Path(settings["out_dir"])
     if "hidden_sizes" in settings:

@@ -49,7 +49,7 @@ class Run:
 def sweep_runs(sweep_dir: Path) -> list[Run]:
     """Every run of a sweep directory, with its program's checkpoints and its position."""
     saved = read_json(sweep_dir / "sweep.json", hint="")
-    base = config_from_json(saved["base"])
+    base = config_from_json(saved["base"], f"{sweep_dir / 'sweep.json'}")
     configs = [dataclasses.replace(base, **settings) for settings in saved["runs"]]
     runs = [None] * len(configs)
     # The programs in the order mjxher.host.sweep numbers them (the grid's group order).
@@ -82,7 +82,8 @@ def find_run(run_dir: Path, run: int | None = None) -> Run:
                           "directory (sweep.json)")  # fmt: skip
     if run is not None:
         raise ConfigError(f"--run applies to sweep directories; {run_dir} is a single run")
-    config = config_from_json(read_json(run_dir / "config.json", hint=""))
+    path = run_dir / "config.json"
+    config = config_from_json(read_json(path, hint=""), str(path))
     return Run(config=config, checkpoints=run_dir / "checkpoints", label=str(run_dir))
 
 
@@ -136,7 +137,7 @@ class RestoredPolicy:
         folder = self.run.checkpoints.parent if self.run.index is None else (
             self.run.checkpoints.parents[1])  # fmt: skip
         saved = folder / ("summary.json" if self.run.index is None else "sweep.json")
-        trained = json.loads(saved.read_text()) if saved.exists() else {}
+        trained = read_json(saved, hint="") or {}
         return {
             "run": self.run.label, "epoch": self.epoch, "sweep_run": self.run.index,
             "trained": {key: trained.get(key) for key in ("commit", "date", "device", "jax")},
@@ -241,12 +242,16 @@ def trained_success(run: Run, epoch: int) -> float | None:
     from mjxher.host.sweep_tables import read_rows
 
     if run.index is None:
+        path = f"{run.checkpoints.parent}'s metrics.jsonl or metrics.csv"
         rows = read_history(run.checkpoints.parent)
-        match = [row for row in rows if int(row["epoch"]) == epoch]
     else:
         path = run.checkpoints.parents[1] / "results.csv"
         rows = read_rows(path) if path.exists() else []
-        match = [r for r in rows if int(r["run"]) == run.index and int(r["epoch"]) == epoch]
+    columns = ("epoch", "eval_success_rate", *(() if run.index is None else ("run",)))
+    if any(column not in row for row in rows for column in columns):
+        raise ConfigError(f"{path} is not mjxher's: its rows lack {', '.join(columns)}")
+    rows = [row for row in rows if run.index is None or int(row["run"]) == run.index]
+    match = [row for row in rows if int(row["epoch"]) == epoch]
     return float(match[-1]["eval_success_rate"]) if match else None
 
 
@@ -297,9 +302,10 @@ def main(config: EvalConfig, print_fn=print) -> int:
         return _evaluate_sweep(config, print_fn)
     run = find_run(run_dir, config.run)
     policy = restore_policy(run, config.epoch)
+    trained = trained_success(run, policy.epoch)  # a damaged table: refused before compiling
     result = evaluate(policy, config.episodes, config.seed)
     print_fn(f"{config.episodes} episodes")
-    print_fn(_line(run.label, policy.epoch, result, trained_success(run, policy.epoch)))
+    print_fn(_line(run.label, policy.epoch, result, trained))
     if config.video is not None:
         from mjxher.trained.video import render_episodes, write_video
 
@@ -313,10 +319,10 @@ def main(config: EvalConfig, print_fn=print) -> int:
 def _evaluate_sweep(config: EvalConfig, print_fn) -> int:
     runs = sweep_runs(Path(config.run_dir))
     policies = [restore_policy(run, config.epoch) for run in runs]  # every error first
+    logged = [trained_success(policy.run, policy.epoch) for policy in policies]
     rows, evaluator = [], Evaluator(config.episodes, config.seed)
-    for policy in policies:
+    for policy, trained in zip(policies, logged, strict=True):
         result = evaluator(policy)
-        trained = trained_success(policy.run, policy.epoch)
         print_fn(_line(policy.run.label, policy.epoch, result, trained))
         rows.append({"run": policy.run.index, "epoch": policy.epoch,
                      "episodes": config.episodes, "seed": config.seed,
