@@ -67,6 +67,7 @@ def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
         (["--seeds", "2", "--seed", str(2**32 - 1)], "--seed must be in [0, 2**32)"),
         (["--num-processes", "0"], "--num-processes must be >= 1"),
         (["--num-processes", "2", "--process-id", "2"], "--process-id must be in [0, --num"),
+        (["--distributed"], "give --coordinator-address HOST:PORT, --num-processes N and"),
     ],
 )
 def test_bad_sweep_options_give_one_error_line_and_exit_2(args, message, tmp_path):
