@@ -43,6 +43,7 @@ SLOWEST_FIRST = (
     "test_sweep.py",
     "test_training.py",
     "test_panda_push.py",
+    "test_object_fidelity.py",
     "test_panda_pick_and_place.py",
     "test_reacher_env.py",
     "test_panda_slide.py",
