@@ -2,7 +2,8 @@
 grow (tools/object_tasks/fidelity.py): one env step from C's own state, and when MJX
 and C part over whole episodes, judged on the median of 32.
 
-CI runs this file under XLA's default, AVX2 and SSE4_2 CPU instruction sets (.ci/run):
+CI runs this file under XLA's default and SSE4_2 CPU instruction sets, and AVX2 where the
+host's own is AVX-512 (.ci/run):
 its bounds must hold for any host's float32 rounding. Each task compiles one program
 (the env step vmapped over 32 states).
 """
