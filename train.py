@@ -10,10 +10,7 @@ every option.
 
 from __future__ import annotations
 
-import os
 import signal
-import sys
-from typing import Annotated
 
 # Run as a script, Ctrl-C and SIGTERM are noted from here on, before the imports below
 # (seconds): main() then stops cleanly (mjxher.host.signals.EARLY).
@@ -23,12 +20,16 @@ if __name__ == "__main__":
     for _signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(_signum, lambda signum, frame: _early_signals.append(signum))
 
+# ruff: noqa: E402
+import os
+import sys
+from typing import Annotated
+
 # MuJoCo picks its OpenGL backend when first imported (below, through mjxher): without a
 # display, `eval --video` renders off-screen through EGL unless MUJOCO_GL says otherwise.
 if sys.platform == "linux" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-# ruff: noqa: E402
 from mjxher.host.cpu_flags import use_classic_cpu_emitters
 
 use_classic_cpu_emitters()  # before XLA starts
@@ -156,8 +157,9 @@ def main(argv: list[str] | None = None) -> int:
         )
     else:
         print(f"done ({summary['status']}): no epoch finished, results in {summary['run_dir']}")
-    if summary["status"] in ("interrupted", "terminated"):
+    if summary["status"] in STOPPED_BY:
         print(f"resume with: {resume_command(given, '--run-name', summary['run_dir'])}")
+        return _stopped(STOPPED_BY[summary["status"]])
     return EXIT_CODES[summary["status"]]
 
 
@@ -172,11 +174,18 @@ def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
 
         import jax
 
-        jax.distributed.initialize(
-            coordinator_address=sweep.coordinator_address,
-            num_processes=sweep.num_processes,
-            process_id=sweep.process_id,
-        )
+        try:
+            jax.distributed.initialize(
+                coordinator_address=sweep.coordinator_address,
+                num_processes=sweep.num_processes,
+                process_id=sweep.process_id,
+            )
+        except ValueError as error:  # no cluster JAX knows, and a setting left unset
+            raise ConfigError(
+                f"--distributed: {str(error).rstrip('.')}; outside a cluster JAX detects "
+                "(SLURM, Open MPI, ...), give --coordinator-address HOST:PORT, "
+                "--num-processes N and --process-id I"
+            ) from None
         if sweep.memory_limit_gb is None:
             # Plan memory with this process's own device: another host's cannot be queried.
             limit = (jax.local_devices()[0].memory_stats() or {}).get("bytes_limit")
@@ -204,6 +213,8 @@ def sweep_main(sweep: SweepConfig, argv: list[str] | None = None) -> int:
         )
     if status != "finished":
         print(f"resume with: {resume_command(argv or sys.argv[1:], '--name', result['dir'])}")
+    if status in STOPPED_BY:
+        return _stopped(STOPPED_BY[status])
     return EXIT_CODES[status]
 
 
@@ -211,12 +222,12 @@ def _take_over_early_signals(argv: list[str]) -> bool:
     """Hand the signals noted since the first line to mjxher.host.signals: a training command
     keeps noting them until its run takes them over; the tools get Python's usual
     KeyboardInterrupt back. Whether one came already."""
-    signals.EARLY.extend(_early_signals)
     if argv and argv[0] in ("plot", "eval", "export"):
         signal.signal(signal.SIGINT, signal.default_int_handler)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signals.EARLY.extend(_early_signals)  # once the first line's handler is gone
     else:
-        signals.record_early()
+        signals.record_early(_early_signals)
     return bool(signals.EARLY)
 
 
@@ -227,9 +238,14 @@ def _os_error(error: OSError) -> int:
     return 1
 
 
+# A stopped run's status, and the signal that stopped it.
+STOPPED_BY = {"interrupted": signal.SIGINT, "terminated": signal.SIGTERM}
+
+
 def _stopped(signum: int) -> int:
-    """One line and the shell's exit code (128 + the signal's number) for a stop that
-    came before anything was trained."""
+    """The last line of stderr and the shell's exit code (128 + the signal's number) of
+    every stop by a signal, wherever it came: before the run began (all it prints), or
+    while it sets up, compiles or trains (after the run's own lines, on stdout)."""
     print("terminated" if signum == signal.SIGTERM else "interrupted", file=sys.stderr)
     return 128 + signum
 

@@ -67,7 +67,6 @@ def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
         (["--seeds", "2", "--seed", str(2**32 - 1)], "--seed must be in [0, 2**32)"),
         (["--num-processes", "0"], "--num-processes must be >= 1"),
         (["--num-processes", "2", "--process-id", "2"], "--process-id must be in [0, --num"),
-        (["--distributed"], "give --coordinator-address HOST:PORT, --num-processes N and"),
     ],
 )
 def test_bad_sweep_options_give_one_error_line_and_exit_2(args, message, tmp_path):
@@ -75,6 +74,15 @@ def test_bad_sweep_options_give_one_error_line_and_exit_2(args, message, tmp_pat
     assert code == 2
     assert message in one_error_line(err)
     assert not any(tmp_path.iterdir())
+
+
+def test_distributed_without_a_cluster_names_the_settings_to_give(tmp_path):
+    # a fresh process: jax.distributed.initialize must come before the backend starts
+    out = run_cli("sweep", "--distributed", "--out-dir", str(tmp_path))
+    assert out.returncode == 2 and not any(tmp_path.iterdir())
+    assert "give --coordinator-address HOST:PORT, --num-processes N and" in one_error_line(
+        out.stderr
+    )
 
 
 def test_an_experiment_file_that_is_not_utf8_is_refused_with_one_line(tmp_path):

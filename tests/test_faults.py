@@ -196,6 +196,7 @@ def test_ctrl_c_while_compiling_stops_cleanly_and_says_how_to_resume(cache_dir, 
                            cache=cache_dir)  # fmt: skip
     stdout, stderr = signal_on(process, lines, "compiling", signal.SIGINT)
     assert process.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1] == "interrupted", stderr  # as a stop before the run
     assert "Traceback" not in stderr and not any(line.startswith("epoch") for line in stdout)
     assert "Exception ignored" not in stderr  # a signal inside JAX's gc callback is redelivered
     (run_dir,) = tmp_path.iterdir()  # the default name, with its timestamp
@@ -211,8 +212,9 @@ def test_ctrl_c_while_compiling_stops_cleanly_and_says_how_to_resume(cache_dir, 
 def test_a_stop_in_the_first_seconds_is_one_line_and_its_exit_code(
     cache_dir, tmp_path, signum, after_s
 ):
-    """While Python imports JAX and MJX, before any run began: never a traceback, never
-    swallowed (training to the end), nothing half-written."""
+    """While Python imports JAX and MJX, before any run began (or, where the imports are
+    quick, while it compiles): never a traceback, never swallowed (training to the end),
+    nothing half-written; stderr's last line names the stop."""
     process, lines = start("quick", *TINY_FLAGS, "--epochs", 2, "--out-dir", tmp_path,
                            cache=cache_dir)  # fmt: skip
     time.sleep(after_s)
@@ -237,7 +239,7 @@ def test_sigterm_finishes_the_epoch_in_flight_and_the_resume_is_exact(cache_dir,
                            cache=cache_dir)  # fmt: skip
     stdout, stderr = signal_on(process, lines, "epoch   1/4", signal.SIGTERM)
     assert process.returncode == 143, stderr
-    assert "Traceback" not in stderr
+    assert "Traceback" not in stderr and stderr.strip().splitlines()[-1] == "terminated"
     (run_dir,) = tmp_path.iterdir()
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["status"] == "terminated" and summary["epochs_done"] >= 2
@@ -254,6 +256,125 @@ def test_sigterm_finishes_the_epoch_in_flight_and_the_resume_is_exact(cache_dir,
     train(straight, print_fn=quiet, tensorboard=False)
     (straight_dir,) = (tmp_path / "straight").iterdir()
     assert without_times(read_history(run_dir)) == without_times(read_history(straight_dir))
+
+
+# One signal, wherever it lands. Before every line of the host loop, of the signals' own
+# code and of the `with` blocks between them, a trace function calls the handler: what
+# it raises is raised at that line, as a signal's handler does.
+
+
+class FakeCheckpointer:
+    def __init__(self):
+        self.saved = []
+
+    def save(self, step, state, wait=False):
+        self.saved.append(step)
+
+    def wait(self):
+        pass
+
+
+def one_sigterm_before_line(n: int, epochs: int = 3) -> dict | None:
+    """`run_epochs` of `epochs` fake epochs, one SIGTERM handled before the n-th line run in
+    epochs.py, signals.py or the contextlib code their `with` blocks call; None when the
+    loop runs fewer lines. `status` is "raised" where `Stopped` left the loop (before it
+    began or after it ended: the caller's to handle, as a stop while compiling)."""
+    import mjxher.host.epochs as epochs_module
+    import mjxher.host.signals as signals_module
+    from mjxher.host.epochs import Epoch, run_epochs
+    from mjxher.host.signals import Stopped, StopSignals
+
+    ours = {epochs_module.__file__, signals_module.__file__}
+
+    def traced(frame) -> bool:
+        if frame.f_code.co_filename == contextlib.__file__:
+            frame = frame.f_back  # contextlib's frames where our code is their caller
+        return frame is not None and frame.f_code.co_filename in ours
+
+    stop, checkpointer = StopSignals(), FakeCheckpointer()
+    dispatched, written, lines, came = [], [], [0], []
+
+    def step(state):
+        dispatched.append(state + 1)
+        return state + 1, {}
+
+    def each_line(frame, event, arg):
+        if event == "line":
+            lines[0] += 1
+            if lines[0] == n:
+                came.append(len(dispatched))
+                stop._handle(signal.SIGTERM, frame)
+        return each_line
+
+    previous = sys.gettrace()
+    sys.settrace(lambda frame, event, arg: each_line if traced(frame) else None)
+    try:
+        _, done, status = run_epochs(step, 0, 0, epochs, checkpointer, stop,
+                                     lambda epoch, *_: Epoch(lambda: written.append(epoch)),
+                                     quiet)  # fmt: skip
+    except Stopped:
+        done, status = None, "raised"
+    finally:
+        sys.settrace(previous)
+    if not came:
+        return None
+    return {"in_flight": came[0], "done": done, "status": status, "saved": checkpointer.saved,
+            "written": written}  # fmt: skip
+
+
+def test_one_sigterm_anywhere_in_the_loop_keeps_the_epoch_in_flight():
+    """Wherever one signal lands, every epoch dispatched before it is finished, saved and
+    written, and the loop says how it stopped: one signal never stops at once."""
+    n, lost = 1, []
+    while (run := one_sigterm_before_line(n)) is not None:
+        everything = run["written"] == [1, 2, 3]
+        kept = run["saved"] == run["written"] == list(range(1, len(run["written"]) + 1))
+        said = (
+            run["status"] == "terminated" and run["done"] == len(run["written"])
+            or run["status"] == "finished" and everything
+            or run["status"] == "raised" and (run["in_flight"] == 0 or everything)
+        )  # fmt: skip
+        if not (kept and said and len(run["written"]) >= run["in_flight"]):
+            lost.append((n, run))
+        n += 1
+    assert n > 100 and not lost
+
+
+def test_one_signal_delivered_again_counts_once(monkeypatch):
+    """A signal that lands in JAX's gc callback (which would swallow `Stopped`) is raised
+    again a moment later: that second delivery is the same signal, not a second one."""
+    from mjxher.host import signals as signals_module
+    from mjxher.host.signals import EPOCH, Stopped, StopSignals
+
+    again = []
+
+    class Timer:  # the delivery again, which the test makes by hand
+        def __init__(self, delay, function, args):
+            self.args = args
+
+        def start(self):
+            again.append(self.args)
+
+    monkeypatch.setattr(signals_module.threading, "Timer", Timer)
+
+    def _xla_gc_callback():
+        return sys._getframe()
+
+    stop = StopSignals()  # its mode is NOW: a signal stops at once, but not in there
+    stop._handle(signal.SIGINT, _xla_gc_callback())
+    assert again == [(signal.SIGINT,)] and stop.count == 1
+    with pytest.raises(Stopped):
+        stop._handle(signal.SIGINT, None)  # delivered again, outside the callback
+    assert stop.count == 1
+
+    stop, again[:] = StopSignals(), []
+    with stop.mode(EPOCH):
+        stop._handle(signal.SIGTERM, None)  # the first: the epoch in flight is finished
+        stop._handle(signal.SIGTERM, _xla_gc_callback())  # a second, in there
+        assert stop.count == 2 and again == [(signal.SIGTERM,)]
+        with pytest.raises(Stopped):
+            stop._handle(signal.SIGTERM, None)  # delivered again: it stops, still two
+    assert stop.count == 2
 
 
 # Damaged checkpoints.

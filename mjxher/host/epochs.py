@@ -48,36 +48,37 @@ def run_epochs(
         print_fn(f"{signal_name(stop.signum)}: stopping once epoch {done + 1}, in flight, is "
                  "saved (again to stop now and lose it)")  # fmt: skip
 
-    try:
-        while done < epochs:
-            if stop.requested_anywhere():
-                status = stop.status
-                break
-            with stop.mode(EPOCH):
+    # One block for the whole loop: between its inner blocks the mode is EPOCH, never the
+    # caller's NOW, where one signal would abandon the epoch in flight.
+    with stop.mode(EPOCH):
+        try:
+            while done < epochs:
+                if stop.requested_anywhere():
+                    status = stop.status
+                    break
                 start = time.perf_counter()
                 state, metrics = step(state)  # dispatched; computes while the last save ends
-            if pending is not None:
-                with stop.mode(DEFER):
-                    checkpointer.wait()
-                    pending.commit()
-                    pending = None
-            with stop.mode(EPOCH):
+                if pending is not None:
+                    with stop.mode(DEFER):
+                        checkpointer.wait()
+                        pending.commit()
+                        pending = None
                 stop.wait(metrics, announce)
-            seconds = time.perf_counter() - start
-            with stop.mode(DEFER):
-                epoch = finish(done + 1, state, metrics, seconds)
-                if epoch.stop is not None:
-                    status = epoch.stop
-                    break
-                done += 1
-                checkpointer.save(done, state, wait=False)
-                pending = epoch
-    except Stopped:
-        status = stop.status  # a second signal: the epoch in flight is abandoned
-    if pending is not None:
+                seconds = time.perf_counter() - start
+                with stop.mode(DEFER):
+                    epoch = finish(done + 1, state, metrics, seconds)
+                    if epoch.stop is not None:
+                        status = epoch.stop
+                        break
+                    done += 1
+                    checkpointer.save(done, state, wait=False)
+                    pending = epoch
+        except Stopped:
+            status = stop.status  # a second signal: the epoch in flight is abandoned
         with stop.mode(DEFER):
-            checkpointer.wait()
-            pending.commit()
+            if pending is not None:
+                checkpointer.wait()
+                pending.commit()
     return state, done, status
 
 

@@ -34,7 +34,7 @@ from mjxher.host.rundir import (
     summarize,
     write_json,
 )
-from mjxher.host.signals import NOW, StopSignals
+from mjxher.host.signals import DEFER, NOW, StopSignals
 
 __all__ = ["train"]
 
@@ -133,24 +133,25 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
         summary.update(status="failed", error=str(error))
         raise
     finally:
-        closing = []  # a full disk may fail these too: the run's own failure is told first
-        for close in (writer.close, checkpointer.close):  # no save is in flight: the loop waited
+        with stop.mode(DEFER):  # the run has ended: a signal now cuts no file short
+            closing = []  # a full disk may fail these too: the run's own failure is told first
+            for close in (writer.close, checkpointer.close):  # no save in flight: the loop waited
+                try:
+                    close()
+                except (OSError, RunError) as error:
+                    closing.append(error)
+            if diverged:
+                summary["diverged"] = diverged
+            summary.update(provenance(), **summarize(history))
             try:
-                close()
-            except (OSError, RunError) as error:
-                closing.append(error)
-        if diverged:
-            summary["diverged"] = diverged
-        summary.update(provenance(), **summarize(history))
-        try:
-            write_json(run_dir / "summary.json", summary)
-        except OSError as error:
-            if summary["status"] != "failed":  # else the first failure is what to report
-                raise RunError(f"cannot write {run_dir / 'summary.json'}: "
-                               f"{error.strerror or error}") from None  # fmt: skip
-        if closing and summary["status"] != "failed":
-            raise closing[0]
-    _say_how_it_ended(summary, run_dir, print_fn)
+                write_json(run_dir / "summary.json", summary)
+            except OSError as error:
+                if summary["status"] != "failed":  # else the first failure is what to report
+                    raise RunError(f"cannot write {run_dir / 'summary.json'}: "
+                                   f"{error.strerror or error}") from None  # fmt: skip
+            if closing and summary["status"] != "failed":
+                raise closing[0]
+            _say_how_it_ended(summary, run_dir, print_fn)
     return summary
 
 

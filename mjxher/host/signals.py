@@ -13,6 +13,7 @@ import contextlib
 import signal
 import threading
 import time
+from collections.abc import Sequence
 
 import jax
 
@@ -47,12 +48,14 @@ def _inside(frame, names: tuple[str, ...]) -> bool:
     return False
 
 
-def record_early() -> None:
+def record_early(noted: Sequence[int] = ()) -> None:
     """Until a run takes them over, SIGINT and SIGTERM are only noted in `EARLY`: a
     KeyboardInterrupt raised inside an import or a JAX callback would be a traceback, or
-    be swallowed."""
+    be swallowed. `noted`: the signals an earlier handler noted (train.py's first line),
+    moved into `EARLY` once that handler can note no more."""
     for signum in SIGNALS:
         signal.signal(signum, lambda signum, frame: EARLY.append(signum))
+    EARLY[:0] = noted  # after both are replaced: one that came meanwhile is in one list
 
 
 class StopSignals:
@@ -71,14 +74,19 @@ class StopSignals:
 
     def __enter__(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():
+            # While the handlers change, a signal is only noted: raised between two
+            # `signal.signal` calls, it would leave ours installed after the run.
+            self._mode = DEFER
             for signum in SIGNALS:
                 self._previous[signum] = signal.signal(signum, self._handle)
-            if EARLY:  # asked to stop before the run began: nothing to keep
+            if EARLY or self.requested:  # asked to stop before the run began
                 self.__exit__()
-                raise Stopped(EARLY[0])
+                raise Stopped(EARLY[0] if EARLY else self.signum)
+            self._mode = NOW
         return self
 
     def __exit__(self, *exc) -> None:
+        self._mode = DEFER  # the run has ended: a signal now changes nothing
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
         self._previous = {}
@@ -114,8 +122,9 @@ class StopSignals:
     @contextlib.contextmanager
     def mode(self, mode: str):
         """Signals in this block: stop `NOW`, finish the `EPOCH` in flight, or `DEFER`."""
-        previous, self._mode = self._mode, mode
-        try:
+        previous = self._mode
+        try:  # whatever comes, the mode before is restored
+            self._mode = mode
             if mode == NOW and self.requested:
                 raise Stopped(self.signum)
             yield

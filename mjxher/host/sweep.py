@@ -42,7 +42,7 @@ from mjxher.host.rundir import (
     settings_differences,
     write_json,
 )
-from mjxher.host.signals import StopSignals
+from mjxher.host.signals import DEFER, StopSignals
 from mjxher.host.sweep_tables import read_rows, summarize_setups, write_csv
 
 
@@ -231,7 +231,8 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
             try:
                 status = _train_program(program, key, indices, checkpointer, record)
             finally:
-                checkpointer.close()
+                with stop.mode(DEFER):  # a signal now cuts no file short
+                    checkpointer.close()
             if status != "finished":
                 break
     except KeyboardInterrupt:  # stopped while compiling or setting up a program
@@ -240,14 +241,15 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
         status = "failed"
         raise
     finally:
-        summary = summarize_setups(record.all_rows())
-        if is_main:
-            try:
-                write_csv(out / "summary.csv", summary)
-                write_json(out / "timings.json", record.timings)
-            except OSError:
-                if status != "failed":  # else the first failure is the one to report
-                    raise
+        with stop.mode(DEFER):
+            summary = summarize_setups(record.all_rows())
+            if is_main:
+                try:
+                    write_csv(out / "summary.csv", summary)
+                    write_json(out / "timings.json", record.timings)
+                except OSError:
+                    if status != "failed":  # else the first failure is the one to report
+                        raise
     if status != "finished":
         how = "terminated (SIGTERM)" if status == "terminated" else "interrupted"
         print_fn(f"{how}: the finished epochs are saved in {out}")
