@@ -189,6 +189,7 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
+@pytest.mark.slow  # a fresh x64 process; slide's and pick-and-place's float64 checks stay in
 def test_one_mjx_step_is_c_mujocos_float64(scripted):
     """The same with x64 on. Measured: the median 0 (cube and arm); 99th percentile
     4.6e-7 m, 1.7e-6 rad; max 3.5e-6 m, 1.2e-5 rad."""
