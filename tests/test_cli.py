@@ -27,53 +27,46 @@ def test_help_documents_every_option():
     assert "(default: 40)" in out.stdout  # the report's epochs
 
 
+BAD_RUN_VALUES = [
+    (["--strategy", "later"], "--strategy 'later' is unknown"),
+    (["--env", "hopper"], "--env 'hopper' is unknown"),
+    (["--k", "-1"], "--k must be >= 0"),
+    (["--threshold", "0"], "--threshold must be > 0"),
+    (["--batch-size", "4096", "--buffer-capacity", "4000"], "larger than the buffer"),
+    (["--gamma", "1.5"], "--gamma must be in"),
+    (["--relabel", "insert", "--k", "8", "--buffer-capacity", "5000"], "cannot hold one cycle"),
+    (["--learning-rate", "inf"], "--learning-rate must be finite"),
+    (["--strategy", "kfinal", "--k", "0"], "relabels nothing"),
+    (["--seed", str(2**70)], "--seed must be in [0, 2**32)"),
+    (["--seed", str(2**32 + 5)], "--seed must be in [0, 2**32)"),  # would be seed 5
+    (["--seed", "-1"], "--seed must be in [0, 2**32)"),
+    (["--run-name", ""], "--run-name is empty"),
+    (["--run-name", "  "], "--run-name is empty"),
+]
+BAD_SWEEP_VALUES = [
+    (["--devices", "-1"], "--devices must be >= 1"),
+    (["--devices", "0"], "--devices must be >= 1"),
+    (["--memory-limit-gb", "nan"], "--memory-limit-gb must be > 0"),
+    (["--memory-limit-gb", "-2"], "--memory-limit-gb must be > 0"),
+    (["--name", ""], "--name is empty"),
+    (["--seeds", "2", "--seed", str(2**32 - 1)], "--seed must be in [0, 2**32)"),
+    (["--num-processes", "0"], "--num-processes must be >= 1"),
+    (["--num-processes", "2", "--process-id", "2"], "--process-id must be in [0, --num"),
+]
+
+
 @pytest.mark.parametrize(
-    "args, message",
-    [
-        (["--strategy", "later"], "--strategy 'later' is unknown"),
-        (["--env", "hopper"], "--env 'hopper' is unknown"),
-        (["--k", "-1"], "--k must be >= 0"),
-        (["--threshold", "0"], "--threshold must be > 0"),
-        (["--batch-size", "4096", "--buffer-capacity", "4000"], "larger than the buffer"),
-        (["--gamma", "1.5"], "--gamma must be in"),
-        (["--relabel", "insert", "--k", "8", "--buffer-capacity", "5000"], "cannot hold one cycle"),
-        (["--learning-rate", "inf"], "--learning-rate must be finite"),
-        (["--strategy", "kfinal", "--k", "0"], "relabels nothing"),
-        (["--seed", str(2**70)], "--seed must be in [0, 2**32)"),
-        (["--seed", str(2**32 + 5)], "--seed must be in [0, 2**32)"),  # would be seed 5
-        (["--seed", "-1"], "--seed must be in [0, 2**32)"),
-        (["--run-name", ""], "--run-name is empty"),
-        (["--run-name", "  "], "--run-name is empty"),
-    ],
+    "command, args, message",
+    [("report", *case) for case in BAD_RUN_VALUES]
+    + [("sweep", *case) for case in BAD_SWEEP_VALUES],
 )
-def test_bad_values_give_one_error_line_and_exit_2(args, message, tmp_path):
+def test_bad_values_give_one_error_line_and_exit_2(command, args, message, tmp_path):
     # train.py's main in this process: a fresh one costs ~20 s of imports on 2 cores, and
     # test_a_bad_value_ends_the_process_with_one_line checks the process itself
-    code, _, err = cli("report", *args, "--out-dir", tmp_path)
-    assert code == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], err
-    assert not any(tmp_path.iterdir())  # nothing was written, nothing compiled
-
-
-@pytest.mark.parametrize(
-    "args, message",
-    [
-        (["--devices", "-1"], "--devices must be >= 1"),
-        (["--devices", "0"], "--devices must be >= 1"),
-        (["--memory-limit-gb", "nan"], "--memory-limit-gb must be > 0"),
-        (["--memory-limit-gb", "-2"], "--memory-limit-gb must be > 0"),
-        (["--name", ""], "--name is empty"),
-        (["--seeds", "2", "--seed", str(2**32 - 1)], "--seed must be in [0, 2**32)"),
-        (["--num-processes", "0"], "--num-processes must be >= 1"),
-        (["--num-processes", "2", "--process-id", "2"], "--process-id must be in [0, --num"),
-    ],
-)
-def test_bad_sweep_options_give_one_error_line_and_exit_2(args, message, tmp_path):
-    code, _, err = cli("sweep", *args, "--out-dir", tmp_path)
+    code, _, err = cli(command, *args, "--out-dir", tmp_path)
     assert code == 2
     assert message in one_error_line(err)
-    assert not any(tmp_path.iterdir())
+    assert not any(tmp_path.iterdir())  # nothing was written, nothing compiled
 
 
 def test_distributed_without_a_cluster_names_the_settings_to_give(tmp_path):
