@@ -22,6 +22,8 @@ out=${2:?usage: reproduce.sh STEP OUT_DIR}
 mkdir -p "$out"
 out=$(cd "$out" && pwd)  # absolute: mjx-epoch runs one command from another folder
 export PYTHONUNBUFFERED=1
+# A tree copied without its history (`git archive`) names its commit in a COMMIT file.
+if [[ -z ${MJXHER_COMMIT:-} && -e COMMIT ]]; then export MJXHER_COMMIT=$(<COMMIT); fi
 # The benchmark scripts import `benchmarks.common` and `tools`: the repo root on the path.
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 
