@@ -1,16 +1,20 @@
 """Settings: bad values refused before anything is built, and the one static/traced split."""
 
 import dataclasses
+import json
 
+import flax.struct
 import jax
 import jax.numpy as jnp
 import pytest
 
 from envs import ENV_NAMES, make_env
+from mjxher.core import config as config_module
 from mjxher.core.config import PROGRAM, TRACED, ConfigError, HParams, TrainConfig, settings_of_role
+from mjxher.core.config import _setting as setting
 from mjxher.core.trainer import Trainer
 from mjxher.host import grid
-from mjxher.host.grid import SweepConfig, expand, parse_grid, static_key
+from mjxher.host.grid import SweepConfig, compiled_in, expand, group_runs, parse_grid, static_key
 from mjxher.host.presets import QUICK, REPORT
 from mjxher.host.programs import program_key
 
@@ -95,6 +99,68 @@ def test_hparams_hold_exactly_the_settings_declared_traced():
     assert names == declared
     assert set(grid.TRACED) == set(settings_of_role(TRACED))
     assert set(grid.STATIC) == set(settings_of_role(PROGRAM))
+
+
+def _declarations_agree(config_class, hparams_class) -> bool:
+    """Whether each traced setting of `config_class` has its field in `hparams_class`, and
+    each field there a traced setting."""
+    declared = set(config_module.hparam_names(config_class).values())
+    return declared == {f.name for f in dataclasses.fields(hparams_class)}
+
+
+def test_hparams_hold_one_field_per_traced_setting_in_its_declared_form():
+    assert _declarations_agree(TrainConfig, HParams)
+    hp = TrainConfig(reward="dense", k=3).hparams()
+    assert hp.dense.dtype == jnp.bool_ and bool(hp.dense)
+    assert hp.threshold == jnp.float32(TrainConfig().resolved_threshold)  # the env's default
+    assert hp.strategy.dtype == jnp.int32 and hp.k.dtype == jnp.float32 and hp.k == 3
+
+
+@dataclasses.dataclass(frozen=True)
+class _WiderConfig(TrainConfig):
+    """A traced setting added to `TrainConfig` only, and a program one."""
+
+    beta: float = setting(0.5, TRACED)
+    depth: int = setting(2, PROGRAM)
+
+
+@flax.struct.dataclass
+class _WiderHParams(HParams):
+    """A traced field added to `HParams` only."""
+
+    beta: jnp.ndarray
+
+
+def test_a_traced_setting_added_in_one_place_only_is_caught(monkeypatch):
+    assert not _declarations_agree(_WiderConfig, HParams)
+    with pytest.raises(TypeError, match="beta"):
+        _WiderConfig().hparams()
+    assert not _declarations_agree(TrainConfig, _WiderHParams)
+    monkeypatch.setattr(config_module, "HParams", _WiderHParams)
+    with pytest.raises(TypeError, match="beta"):
+        TrainConfig().hparams()
+
+
+def test_what_a_program_compiles_in_follows_the_declared_roles():
+    assert "beta" not in compiled_in(_WiderConfig()) and "depth" in compiled_in(_WiderConfig())
+    assert _WiderConfig().traced_settings() == (*TrainConfig().traced_settings(), "beta")
+    insert = TrainConfig(relabel="insert")
+    assert set(TrainConfig().traced_settings()) - set(insert.traced_settings()) == {"strategy", "k"}
+    assert {"strategy", "k"} <= set(compiled_in(insert))
+
+
+def test_a_sweeps_programs_are_the_runs_with_equal_program_keys():
+    axes = ("relabel=sample,insert", "strategy=final,future", "k=1,2", "alpha=0.1,0.2",
+            "env=reacher,panda-reach", "reward=sparse,dense")  # fmt: skip
+    runs = expand(SweepConfig(base=TrainConfig(buffer_capacity=10_000), grid=axes, seeds=2))
+    by_program = {}
+    for index, run in enumerate(runs):
+        by_program.setdefault(program_key(run), []).append(index)
+        # The sweep's key is the program key's swept part, named by PROGRAM_KEY.
+        named = dict(zip(grid.PROGRAM_KEY, static_key(run), strict=False))
+        assert named.items() <= json.loads(program_key(run)).items()
+    assert sorted(group_runs(runs).values()) == sorted(by_program.values())
+    assert len(by_program) == 2 * (1 + 3)  # per env: sample; insert x (final, future x k)
 
 
 @pytest.mark.parametrize(

@@ -3,9 +3,12 @@
 Each `TrainConfig` field says its role in its metadata (`traced`, `program`, or
 neither): traced settings (`HParams`) may differ between runs vmapped in one compiled
 program; `program` settings are static, and a sweep over one compiles one program per
-value; every other setting is static and shared by all runs of a sweep. In `insert`
-mode the strategy and `k` are static too (they set how many copies are stored), which
-their metadata says. `mjxher.host.grid` derives a sweep's axes and program keys from this.
+value; every other setting is static and shared by all runs of a sweep. A traced
+setting also declares the form it enters `HParams` in, and whether insert-time
+relabelling compiles it in instead (`static_in_insert_mode`, where
+`her.Relabelling.static`). `TrainConfig.traced_settings` applies that rule to a run;
+`TrainConfig.hparams`, the `Trainer`'s check and `mjxher.host.grid` (a sweep's axes and
+program keys) all derive from it.
 """
 
 from __future__ import annotations
@@ -40,9 +43,16 @@ class ConfigError(ValueError):
 TRACED, PROGRAM = "traced", "program"
 
 
-def _setting(default, role: str, static_in_insert_mode: bool = False):
-    """A field with its role: `traced` (may differ per vmapped run) or `program`."""
+def _setting(default, role: str, *, static_in_insert_mode=False, hparam=None, traced=None):
+    """A field with its role: `traced` (may differ per vmapped run) or `program`.
+
+    A traced setting enters `HParams` as the field `hparam` (default: its own name) with
+    the value `traced(config)` (default: the setting as float32); `static_in_insert_mode`
+    marks one that insert-time relabelling compiles in instead.
+    """
     metadata = {"role": role, "static_in_insert_mode": static_in_insert_mode}
+    if role == TRACED:
+        metadata.update(hparam=hparam, traced=traced)
     return dataclasses.field(default=default, metadata=metadata)
 
 
@@ -55,6 +65,42 @@ def static_in_insert_mode() -> tuple[str, ...]:
     """Traced settings that insert-time relabelling compiles in (strategy and k)."""
     fields = dataclasses.fields(TrainConfig)
     return tuple(f.name for f in fields if f.metadata.get("static_in_insert_mode"))
+
+
+def _traced_fields(config_class) -> list[dataclasses.Field]:
+    return [f for f in dataclasses.fields(config_class) if f.metadata.get("role") == TRACED]
+
+
+def _hparam_name(field: dataclasses.Field) -> str:
+    return field.metadata["hparam"] or field.name
+
+
+def hparam_names(config_class=None) -> dict[str, str]:
+    """The `HParams` field of each traced setting, by setting (`config_class` defaults to
+    `TrainConfig`); a test checks that these are exactly `HParams`'s fields."""
+    return {f.name: _hparam_name(f) for f in _traced_fields(config_class or TrainConfig)}
+
+
+def _traced_value(field: dataclasses.Field, config) -> jnp.ndarray:
+    """The setting `field` of `config` in the form `HParams` holds it."""
+    if field.metadata["traced"] is not None:
+        return field.metadata["traced"](config)
+    return jnp.float32(getattr(config, field.name))
+
+
+# The traced forms of the settings that are not float32 as they are.
+def _is_dense(config) -> jnp.ndarray:
+    """The reward as a traced bool: dense -distance where True, else sparse 0/-1."""
+    return jnp.bool_(config.reward == "dense")
+
+
+def _threshold(config) -> jnp.ndarray:
+    """The threshold set, or the env's default where it is None."""
+    return jnp.float32(config.resolved_threshold)
+
+
+def _strategy_id(config) -> jnp.ndarray:
+    return jnp.int32(her.strategy_id(config.strategy))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,17 +119,17 @@ class TrainConfig:
     panda-gym's object tasks with MJX contacts: panda-push (push a cube on the table),
     panda-slide (strike a puck to a goal out of reach) and panda-pick-and-place
     (gripper free, 4-D action: carry a cube to a goal on or above the table)."""
-    reward: RewardType = _setting("sparse", TRACED)
+    reward: RewardType = _setting("sparse", TRACED, hparam="dense", traced=_is_dense)
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
     threshold: Annotated[
         float | None,
         tyro.conf.arg(help_behavior_hint="(default: the env's: 0.015 reacher, 0.05 panda)"),
-    ] = _setting(None, TRACED)
+    ] = _setting(None, TRACED, traced=_threshold)
     """Success threshold delta in metres."""
     control: Control = _setting("ee", PROGRAM)
     """Panda control: ee (action x 0.05 m moves the end effector, IK on the device) or joints
     (action x 0.05 rad moves the joint targets). The Reacher's actions are always torques."""
-    strategy: str = _setting("future", TRACED, static_in_insert_mode=True)
+    strategy: str = _setting("future", TRACED, static_in_insert_mode=True, traced=_strategy_id)
     """Goal strategy: none, final, kfinal, future, episode or random."""
     k: int = _setting(4, TRACED, static_in_insert_mode=True)
     """Hindsight goals per real transition (final has one, whatever k).
@@ -226,26 +272,28 @@ class TrainConfig:
             return self.threshold
         return env_class(self.env).default_threshold
 
+    def traced_settings(self) -> tuple[str, ...]:
+        """The traced settings that this run's program takes as arguments: all but those
+        its relabelling compiles in (`static_in_insert_mode`, where `Relabelling.static`)."""
+        compiled = static_in_insert_mode() if self.relabelling().static else ()
+        return tuple(f.name for f in _traced_fields(type(self)) if f.name not in compiled)
+
     def hparams(self) -> HParams:
-        """The traced settings of this run; in insert mode without strategy and k, which the
-        `Trainer` then takes from its config (they are compiled in)."""
-        threshold = self.resolved_threshold
-        insert = self.relabelling().static
-        return HParams(
-            learning_rate=jnp.float32(self.learning_rate),
-            gamma=jnp.float32(self.gamma),
-            tau=jnp.float32(self.tau),
-            alpha=jnp.float32(self.alpha),
-            threshold=jnp.float32(threshold),
-            dense=jnp.bool_(self.reward == "dense"),
-            strategy=None if insert else jnp.int32(her.strategy_id(self.strategy)),
-            k=None if insert else jnp.float32(self.k),
-        )
+        """The traced settings of this run, each in its declared form; those its program
+        compiles in (see `traced_settings`) are None, and the `Trainer` reads them from
+        its config."""
+        traced = self.traced_settings()
+        values = {
+            _hparam_name(f): _traced_value(f, self) if f.name in traced else None
+            for f in _traced_fields(type(self))
+        }
+        return HParams(**values)
 
 
 @flax.struct.dataclass
 class HParams:
-    """Settings that may differ between runs vmapped in one compiled program."""
+    """Settings that may differ between runs vmapped in one compiled program: one field per
+    traced `TrainConfig` setting (`hparam_names`), in the form that setting declares."""
 
     learning_rate: jnp.ndarray
     gamma: jnp.ndarray
@@ -253,5 +301,5 @@ class HParams:
     alpha: jnp.ndarray
     threshold: jnp.ndarray
     dense: jnp.ndarray  # the reward: dense -distance where True, else sparse 0/-1
-    strategy: jnp.ndarray | None  # None in insert mode: compiled in from the config
+    strategy: jnp.ndarray | None  # None where compiled in (TrainConfig.traced_settings)
     k: jnp.ndarray | None

@@ -81,7 +81,8 @@ class Relabelling:
 
     @property
     def static(self) -> bool:
-        """Whether the strategy and k are compiled in (insert mode)."""
+        """Whether the strategy and k are compiled in (insert mode): the one statement of
+        the rule, which `TrainConfig.traced_settings` applies to the settings it flags."""
         return self.mode == "insert"
 
     @property

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 
 from mjxher.core import normalizer
 from mjxher.core.buffer import EpisodeBuffer, EpisodeBufferState
-from mjxher.core.config import HParams, TrainConfig
+from mjxher.core.config import HParams, TrainConfig, hparam_names
 from mjxher.core.relabel import relabelled_episodes, sample_transitions, store_episodes
 from mjxher.core.rollout import episode_metrics, rollout
 from mjxher.core.sac import SAC, SACState
@@ -100,12 +100,20 @@ class Trainer:
         return store_episodes(self.env, self.buffer, buffer, obs, actions, key, strategy)
 
     def check_hparams(self, hp: HParams) -> None:
-        """Refuse traced strategy or k in insert mode, where both are compiled in."""
-        if self.relabelling.static and (hp.strategy is not None or hp.k is not None):
+        """Refuse traced values of the settings that this run compiles in (those not in
+        `TrainConfig.traced_settings`), which would be ignored."""
+        traced = self.config.traced_settings()
+        compiled = [
+            hparam
+            for setting, hparam in hparam_names(type(self.config)).items()
+            if setting not in traced and getattr(hp, hparam) is not None
+        ]
+        if compiled:
+            names = " and ".join(compiled)
             raise ValueError(
-                "in insert mode the strategy and k are compiled in (they set the copies "
-                f"stored per transition: {self.relabelling.copies}); build HParams with "
-                "TrainConfig.hparams(), which leaves them out, and one Trainer per strategy and k"
+                f"{names} are compiled in here (relabel {self.relabelling.mode}, "
+                f"{self.relabelling.copies} copies stored per transition); build HParams with "
+                f"TrainConfig.hparams(), which leaves them out, and one Trainer per {names}"
             )
 
     def sample(self, buffer: EpisodeBufferState, key: jax.Array, hp: HParams):

@@ -1,8 +1,7 @@
 """A sweep's grid: which settings it may name, its runs, and which runs share a program.
 
 Traced settings (see `mjxher.core.config`) vary inside one program; a grid over a
-static setting (env, control, relabel mode, hidden dtype, input normalisation; strategy and
-k in insert mode) runs one program per value.
+setting that a run compiles in (`compiled_in`) runs one program per value.
 """
 
 from __future__ import annotations
@@ -26,6 +25,7 @@ from mjxher.core.config import (
 )
 from mjxher.core.config import TRACED as TRACED_ROLE
 from mjxher.host.cpu_flags import cuda_plugin_installed
+from mjxher.host.rundir import MAY_CHANGE_ON_RESUME
 
 
 def parse_bool(text: str) -> bool:
@@ -194,15 +194,25 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
     return runs
 
 
+def compiled_in(run: TrainConfig) -> tuple[str, ...]:
+    """The settings that `run`'s program compiles in: every one but those it takes as
+    arguments (its traced settings and seed) and those a resume may change. Runs whose
+    values of these are equal share one compiled program (`programs.program_key`)."""
+    arguments = {*run.traced_settings(), "seed", *MAY_CHANGE_ON_RESUME}
+    return tuple(f.name for f in dataclasses.fields(run) if f.name not in arguments)
+
+
+# The names of a sweep program's key (`static_key`), in order: the settings a grid may
+# sweep that a run can compile in. Those some runs trace come last, so that a key without
+# them still reads from the start (`dict(zip(PROGRAM_KEY, key))`).
 PROGRAM_KEY = (*STATIC, *static_in_insert_mode())
 
 
 def static_key(run: TrainConfig) -> tuple:
-    """Runs with equal keys share one compiled program."""
-    key = tuple(getattr(run, name) for name in STATIC)
-    if run.relabelling().static:
-        key += tuple(getattr(run, name) for name in static_in_insert_mode())
-    return key
+    """Runs of one sweep with equal keys share one compiled program: the key holds the
+    values of the swept settings it compiles in, and every other one is the base run's."""
+    compiled = compiled_in(run)
+    return tuple(getattr(run, name) for name in PROGRAM_KEY if name in compiled)
 
 
 def group_runs(runs: list[TrainConfig]) -> dict[tuple, list[int]]:

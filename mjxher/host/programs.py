@@ -1,11 +1,9 @@
 """Compiled programs: one run's (unvmapped) or many runs' (vmapped, sharded over devices),
 kept per process by what they compile in.
 
-`program_key` is the one statement of what a program depends on: every setting but the
-traced ones (which enter as arguments; strategy and k are compiled in under insert
-relabelling), the seed, and those a resume may change. A run or sweep that a Python
-session repeats or resumes (a seed's second call, a test's resume) skips tracing and
-compiling.
+A program is keyed by the settings it compiles in (`program_key`, from
+`mjxher.host.grid.compiled_in`), so that a run or sweep that a Python session repeats or
+resumes (a seed's second call, a test's resume) skips tracing and compiling.
 """
 
 from __future__ import annotations
@@ -19,11 +17,11 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from mjxher.core.config import ConfigError, TrainConfig, static_in_insert_mode
+from mjxher.core.config import ConfigError, TrainConfig
 from mjxher.core.trainer import Trainer, distinct_buffers
 from mjxher.host.divergence import finite_state_per_run
-from mjxher.host.grid import TRACED
-from mjxher.host.rundir import MAY_CHANGE_ON_RESUME, config_to_json
+from mjxher.host.grid import compiled_in
+from mjxher.host.rundir import config_to_json
 
 # A few programs are kept; each holds its compiled code.
 _PROGRAMS: OrderedDict[tuple, dict] = OrderedDict()
@@ -31,14 +29,10 @@ PROGRAMS_KEPT = 4
 
 
 def program_key(run: TrainConfig) -> str:
-    """Runs with equal keys can share one compiled program (their traced settings and
-    seeds may differ)."""
-    compiled_in = static_in_insert_mode() if run.relabelling().static else ()
+    """Runs with equal keys can share one compiled program: the settings it compiles in
+    (`compiled_in`; their traced settings and seeds may differ)."""
     settings = config_to_json(run)
-    for name in (*MAY_CHANGE_ON_RESUME, *TRACED, "seed"):
-        if name not in compiled_in:
-            settings.pop(name, None)
-    return json.dumps(settings, sort_keys=True)
+    return json.dumps({name: settings[name] for name in compiled_in(run)}, sort_keys=True)
 
 
 def cached(key: tuple, build: Callable[[], dict]) -> dict:
