@@ -16,6 +16,15 @@ Control = Literal["ee", "joints"]
 CONTROLS = get_args(Control)
 
 
+def layout_slices(parts) -> list[dict]:
+    """Named, contiguous slices of an observation from its parts `(name, width, meaning)`."""
+    slices, start = [], 0
+    for name, width, meaning in parts:
+        slices.append({"name": name, "slice": [start, start + width], "meaning": meaning})
+        start += width
+    return slices
+
+
 class GoalEnv(Env, abc.ABC):
     """A brax `Env` over MJX with a goal that HER can read and rewrite.
 
@@ -64,6 +73,12 @@ class GoalEnv(Env, abc.ABC):
         dense = self.reward_type == "dense" if dense is None else dense
         sparse = self.success(achieved, desired, threshold) - 1.0
         return jnp.where(dense, -self.goal_distance(achieved, desired), sparse)
+
+    def observation_layout(self, steps: int) -> dict:
+        """What each slice of the observation is, how the goals are read from it, what an
+        action does and which reference task it matches, for episodes of `steps` steps
+        (`mjxher.trained.export` writes it beside an exported policy)."""
+        raise NotImplementedError(f"{type(self).__name__} describes no observation layout")
 
     @property
     def backend(self) -> str:

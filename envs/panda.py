@@ -20,11 +20,16 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from envs.arm import ArmDynamics, ldl, ldl_solve
-from envs.base import CONTROLS, GoalEnv
+from envs.base import CONTROLS, GoalEnv, layout_slices
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda.xml"
 XLA_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}  # CPU only: see the module doc
 NEUTRAL = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
+# The first parts of every Panda task's observation: (name, width, meaning).
+EE_PARTS = (
+    ("ee_position", 3, "the end effector (grasp point) in world m"),
+    ("ee_velocity", 3, "end-effector linear velocity in m/s"),
+)
 # Hand pointing down, as panda-gym's IK target: grasp-frame x -> +x, y -> -y, z -> -z.
 DOWN = np.diag([1.0, -1.0, -1.0]).astype(np.float32)
 # Full float32 products: on GPU, default-precision f32 matmuls may run as TF32 (10-bit
@@ -71,6 +76,8 @@ class PandaReach(GoalEnv):
     joint_step = 0.05  # rad per unit action
     goal_low = (-0.15, -0.15, 0.0)
     goal_high = (0.15, 0.15, 0.3)
+    reference_task = "PandaReach-v3"  # panda-gym's task with this observation and action
+    achieved_part = "ee_position"  # the part of the observation that is the achieved goal
     # PyBullet's calculateInverseKinematics as panda-gym calls it: 20 damped
     # least-squares iterations, J^T (J J^T + 0.5 I)^-1 on the residual (position, m;
     # orientation, rad; equal weights). Over 200 of panda-gym's states, 20 such
@@ -299,3 +306,41 @@ class PandaReach(GoalEnv):
 
     def replace_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
         return jnp.concatenate([obs[..., :6], goal], axis=-1)
+
+    def observation_parts(self) -> tuple[tuple[str, int, str], ...]:
+        """The observation's parts in order, (name, width, meaning); the goal comes last."""
+        return (*EE_PARTS, ("desired_goal", 3, "the goal in world m"))
+
+    def observation_layout(self, steps: int) -> dict:
+        parts = self.observation_parts()
+        observed = ", ".join(name for name, _, _ in parts[:-1]).replace("_", " ")
+        return {
+            "observation": layout_slices(parts),
+            "desired_goal": ["desired_goal"],
+            "achieved_goal": [self.achieved_part],
+            "frame": "world, m: the arm's base at (-0.6, 0, 0), the table's top at z = 0",
+            "action": {"low": -1.0, "high": 1.0, **self.action_layout(), "control": self.control},
+            "episode_steps": steps,
+            "substeps": self.n_substeps,
+            "timestep": float(self.mj_model.opt.timestep),
+            "reference": f"panda-gym {self.reference_task}: concatenate obs['observation'] "
+            f"({observed}) and obs['desired_goal']",
+            "success": f"|achieved - desired| < {self.threshold} after the last step",
+        }
+
+    def action_layout(self) -> dict:
+        """What an action does under this control: its size, meaning and scale."""
+        if self.control == "ee":
+            return {
+                "size": 3,
+                "meaning": f"end-effector displacement: target = ee position + {self.ee_step} "
+                "m x action (target z clipped to >= 0), reached by inverse kinematics with the "
+                "hand pointing down and position-control motors",
+                "scale": self.ee_step,
+            }
+        return {
+            "size": 7,
+            "meaning": f"joint target change: target angles = current + {self.joint_step} "
+            "rad x action, driven by position-control motors",
+            "scale": self.joint_step,
+        }

@@ -15,8 +15,15 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
-from envs.panda import PandaReach
-from envs.panda_push import N_ARM, PandaPush, _rotate, euler_from_quaternion
+from envs.panda import EE_PARTS, PandaReach
+from envs.panda_push import (
+    N_ARM,
+    OBJECT_GOAL_PART,
+    OBJECT_PARTS,
+    PandaPush,
+    _rotate,
+    euler_from_quaternion,
+)
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda_pick_and_place.xml"
 FINGERS = slice(N_ARM, N_ARM + 2)  # the fingers' qpos and qvel follow the arm's
@@ -46,6 +53,7 @@ class PandaPickAndPlace(PandaPush):
     finger_step = 0.2  # m of target width per unit action
     finger_force = 170.0  # N: panda-gym's joint_forces for the fingers
     model_path = MODEL_PATH
+    reference_task = "PandaPickAndPlace-v3"
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         # PandaReach's arm control, as in PandaPush: the motors see the arm alone, its
@@ -175,3 +183,18 @@ class PandaPickAndPlace(PandaPush):
 
     def replace_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
         return jnp.concatenate([obs[..., :19], goal], axis=-1)
+
+    def observation_parts(self) -> tuple[tuple[str, int, str], ...]:
+        finger = ("finger_width", 1, "the distance between the fingers in m")
+        return (*EE_PARTS, finger, *OBJECT_PARTS, OBJECT_GOAL_PART)
+
+    def action_layout(self) -> dict:
+        """The arm's action and, last, the fingers' entry."""
+        arm = super().action_layout()
+        return {
+            **arm,
+            "size": arm["size"] + 1,
+            "meaning": arm["meaning"] + "; the last entry: target finger width = current "
+            f"width + {self.finger_step} m x action",
+            "finger_step": self.finger_step,
+        }

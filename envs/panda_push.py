@@ -16,10 +16,18 @@ from brax.envs.base import State
 from mujoco import mjx
 from mujoco.mjx._src import solver as mjx_solver
 
-from envs.panda import PandaReach
+from envs.panda import EE_PARTS, PandaReach
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda_push.xml"
 N_ARM = 7  # the arm's joints come first in qpos and qvel; the cube's free joint follows
+# The object's parts of an object task's observation, and its goal's: (name, width, meaning).
+OBJECT_PARTS = (
+    ("object_position", 3, "the object's centre in world m"),
+    ("object_rotation", 3, "the object's roll, pitch, yaw in rad (PyBullet's euler)"),
+    ("object_velocity", 3, "the object's linear velocity in world m/s"),
+    ("object_angular_velocity", 3, "the object's angular velocity in world rad/s"),
+)
+OBJECT_GOAL_PART = ("desired_goal", 3, "the goal for the object's centre in world m")
 
 
 def euler_from_quaternion(quat: jax.Array) -> jax.Array:
@@ -63,6 +71,8 @@ class PandaPush(PandaReach):
     goal_high = (0.15, 0.15, 0.02)
     object_size = 0.04
     model_path = MODEL_PATH  # the task's scene; a subclass names its own
+    reference_task = "PandaPush-v3"
+    achieved_part = "object_position"
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         # PandaReach builds the arm's model, limits and motor dynamics from panda.xml
@@ -167,3 +177,6 @@ class PandaPush(PandaReach):
 
     def replace_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
         return jnp.concatenate([obs[..., :18], goal], axis=-1)
+
+    def observation_parts(self) -> tuple[tuple[str, int, str], ...]:
+        return (*EE_PARTS, *OBJECT_PARTS, OBJECT_GOAL_PART)

@@ -46,6 +46,7 @@ class PandaSlide(PandaPush):
     goal_high = (0.55, 0.15, 0.03)
     object_size = 0.06  # slide.py: the puck's radius and height are object_size / 2
     model_path = MODEL_PATH
+    reference_task = "PandaSlide-v3"
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         super().__init__(reward_type, threshold, control)

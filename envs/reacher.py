@@ -10,9 +10,17 @@ import mujoco
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.base import GoalEnv
+from envs.base import GoalEnv, layout_slices
 
 MODEL_PATH = Path(__file__).parent / "assets" / "reacher.xml"
+# The observation's parts in order (Gymnasium's Reacher-v5): (name, width, meaning).
+OBSERVATION_PARTS = (
+    ("cos_q", 2, "cos of the two joint angles"),
+    ("sin_q", 2, "sin of the two joint angles"),
+    ("target_xy", 2, "the target's x, y in m (the desired goal)"),
+    ("dq", 2, "the two joint velocities in rad/s"),
+    ("fingertip_minus_target", 2, "fingertip xy - target xy in m"),
+)
 
 
 class Reacher(GoalEnv):
@@ -103,3 +111,23 @@ class Reacher(GoalEnv):
         # Listing 2 of the report: the target entries and the fingertip-target vector.
         fingertip = self.achieved_goal(obs)
         return jnp.concatenate([obs[..., :4], goal, obs[..., 6:8], fingertip - goal], axis=-1)
+
+    def observation_layout(self, steps: int) -> dict:
+        gear = [float(g) for g in self.mj_model.actuator_gear[:, 0]]
+        return {
+            "observation": layout_slices(OBSERVATION_PARTS),
+            "desired_goal": ["target_xy"],
+            "achieved_goal": ["target_xy", "fingertip_minus_target"],  # their sum
+            "action": {
+                "size": 2,
+                "low": -1.0,
+                "high": 1.0,
+                "meaning": "motor controls of joint0 and joint1: torque = gear x action",
+                "gear": gear,
+            },
+            "episode_steps": steps,
+            "frame_skip": self.frame_skip,
+            "timestep": float(self.mj_model.opt.timestep),
+            "reference": "Gymnasium Reacher-v5 (MuJoCo): its 10-D observation as is",
+            "success": f"|achieved - desired| < {self.threshold} after the last step",
+        }

@@ -20,125 +20,20 @@ from mjxher.core.config import ConfigError, TrainConfig
 from mjxher.trained.policy import FORMAT, NumpyPolicy
 
 
-def _part(name: str, start: int, stop: int, meaning: str) -> dict:
-    return {"name": name, "slice": [start, stop], "meaning": meaning}
-
-
-# The object tasks: panda-gym's task of each, and whether its gripper is free.
-OBJECT_TASKS = {
-    "panda-push": ("PandaPush-v3", False),
-    "panda-slide": ("PandaSlide-v3", False),
-    "panda-pick-and-place": ("PandaPickAndPlace-v3", True),
-}
-
-
-def _panda_common(
-    config: TrainConfig, env, task: str, observation: str, gripper: bool = False
-) -> dict:
-    """The Panda's action, frame, timing and reference entries of a layout."""
-    if config.control == "ee":
-        action = {
-            "size": 3,
-            "meaning": f"end-effector displacement: target = ee position + "
-            f"{env.ee_step} m x action (target z clipped to >= 0), reached by "
-            "inverse kinematics with the hand pointing down and position-control motors",
-            "scale": env.ee_step,
-        }
-    else:
-        action = {
-            "size": 7,
-            "meaning": f"joint target change: target angles = current + {env.joint_step} "
-            "rad x action, driven by position-control motors",
-            "scale": env.joint_step,
-        }
-    if gripper:
-        action["size"] += 1
-        action["meaning"] += (f"; the last entry: target finger width = current width + "
-                              f"{env.finger_step} m x action")  # fmt: skip
-        action["finger_step"] = env.finger_step
-    return {
-        "frame": "world, m: the arm's base at (-0.6, 0, 0), the table's top at z = 0",
-        "action": {"low": -1.0, "high": 1.0, **action, "control": config.control},
-        "episode_steps": config.steps,
-        "substeps": env.n_substeps,
-        "timestep": float(env.mj_model.opt.timestep),
-        "reference": f"panda-gym {task}: concatenate obs['observation'] ({observation}) "
-        "and obs['desired_goal']",
-        "success": f"|achieved - desired| < {config.resolved_threshold} after the last step",
-    }
-
-
 def observation_layout(config: TrainConfig, env) -> dict:
-    """The named observation slices, goals, action and reference task of `config`'s env."""
-    threshold = config.resolved_threshold
-    if config.env in ("reacher", "reacher-analytic"):
-        gear = [float(g) for g in env.mj_model.actuator_gear[:, 0]]
-        return {
-            "observation": [
-                _part("cos_q", 0, 2, "cos of the two joint angles"),
-                _part("sin_q", 2, 4, "sin of the two joint angles"),
-                _part("target_xy", 4, 6, "the target's x, y in m (the desired goal)"),
-                _part("dq", 6, 8, "the two joint velocities in rad/s"),
-                _part("fingertip_minus_target", 8, 10, "fingertip xy - target xy in m"),
-            ],
-            "desired_goal": ["target_xy"],
-            "achieved_goal": ["target_xy", "fingertip_minus_target"],  # their sum
-            "action": {
-                "size": 2,
-                "low": -1.0,
-                "high": 1.0,
-                "meaning": "motor controls of joint0 and joint1: torque = gear x action",
-                "gear": gear,
-            },
-            "episode_steps": config.steps,
-            "frame_skip": env.frame_skip,
-            "timestep": float(env.mj_model.opt.timestep),
-            "reference": "Gymnasium Reacher-v5 (MuJoCo): its 10-D observation as is",
-            "success": f"|achieved - desired| < {threshold} after the last step",
-        }
-    if config.env in ("panda-reach", "panda-reach-analytic"):
-        return {
-            "observation": [
-                _part("ee_position", 0, 3, "the end effector (grasp point) in world m"),
-                _part("ee_velocity", 3, 6, "end-effector linear velocity in m/s"),
-                _part("desired_goal", 6, 9, "the goal in world m"),
-            ],
-            "desired_goal": ["desired_goal"],
-            "achieved_goal": ["ee_position"],
-            **_panda_common(config, env, "PandaReach-v3", "ee position, ee velocity"),
-        }
-    if config.env in OBJECT_TASKS:
-        task, gripper = OBJECT_TASKS[config.env]
-        parts = [
-            ("ee_position", 3, "the end effector (grasp point) in world m"),
-            ("ee_velocity", 3, "end-effector linear velocity in m/s"),
-            *([("finger_width", 1, "the distance between the fingers in m")] if gripper else []),
-            ("object_position", 3, "the object's centre in world m"),
-            ("object_rotation", 3, "the object's roll, pitch, yaw in rad (PyBullet's euler)"),
-            ("object_velocity", 3, "the object's linear velocity in world m/s"),
-            ("object_angular_velocity", 3, "the object's angular velocity in world rad/s"),
-            ("desired_goal", 3, "the goal for the object's centre in world m"),
-        ]
-        observation, start = [], 0
-        for name, width, meaning in parts:
-            observation.append(_part(name, start, start + width, meaning))
-            start += width
-        if start != env.observation_size:
-            raise ConfigError(f"the {config.env} layout covers {start} of the env's "
-                              f"{env.observation_size} observation entries")  # fmt: skip
-        return {
-            "observation": observation,
-            "desired_goal": ["desired_goal"],
-            "achieved_goal": ["object_position"],
-            **_panda_common(
-                config,
-                env,
-                task,
-                ", ".join(name for name, _, _ in parts[:-1]).replace("_", " "),
-                gripper,
-            ),
-        }
-    raise ConfigError(f"no observation layout is known for env {config.env!r}")
+    """The named observation slices, goals, action and reference task of `config`'s env,
+    as the env describes them (`GoalEnv.observation_layout`)."""
+    try:
+        layout = env.observation_layout(config.steps)
+    except NotImplementedError:
+        raise ConfigError(f"no observation layout is known for env {config.env!r}") from None
+    covered = layout["observation"][-1]["slice"][1]
+    if covered != env.observation_size:
+        raise ConfigError(
+            f"the {config.env} layout covers {covered} of the env's "
+            f"{env.observation_size} observation entries"
+        )
+    return layout
 
 
 def numpy_policy(config: TrainConfig, actor_params, obs_stats, provenance: dict) -> NumpyPolicy:
