@@ -27,9 +27,11 @@ from protocols import CLI, ROOT, TINY, TINY_FLAGS, cli, one_error_line
 
 from mjxher import ConfigError
 from mjxher.host.checkpoint import Checkpointer
+from mjxher.host.grid import SweepConfig
 from mjxher.host.lock import DirectoryLock
 from mjxher.host.run import train
 from mjxher.host.rundir import read_history
+from mjxher.host.sweep import run_sweep
 
 SINGLE = dataclasses.replace(TINY, epochs=2, checkpoint=True)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
@@ -431,6 +433,29 @@ def test_no_readable_checkpoint_is_one_error_naming_each(finished, tmp_path):
     line = one_error_line(err)
     assert code == 1 and "no checkpoint of" in line
     assert "epoch 2: " in line and "epoch 1: " in line and "cannot be read" in line
+    assert snapshot(tmp_path / "copy") == before
+
+
+@pytest.mark.parametrize("kind", ["run", "sweep"])
+def test_no_readable_checkpoint_prints_our_line_only(finished, tmp_path, kind):
+    """Both checkpoints cut short: orbax gives up on reads still in flight, whose
+    coroutines raise as they are discarded (hundreds of reports for a sweep); the user
+    reads the one error line."""
+    if kind == "run":
+        copy_of(finished, tmp_path)
+        steps, args = tmp_path / "copy" / "checkpoints", ["--run-name", "copy"]
+    else:
+        sweep = SweepConfig(base=dataclasses.replace(SINGLE, out_dir=tmp_path), grid=("k=1,2",),
+                            name="copy")  # fmt: skip
+        run_sweep(sweep, print_fn=quiet)
+        steps = tmp_path / "copy" / "checkpoints" / "program-0"
+        args = ["--grid", "k=1,2", "--name", "copy"]
+    truncate(steps / "2")
+    truncate(steps / "1")
+    before = snapshot(tmp_path / "copy")
+    code, _, err = command(*(["sweep"] if kind == "sweep" else ["quick"]), *TINY_FLAGS,
+                           "--epochs", 3, "--out-dir", tmp_path, *args)  # fmt: skip
+    assert code == 1 and "no checkpoint of" in one_error_line(err)
     assert snapshot(tmp_path / "copy") == before
 
 

@@ -55,6 +55,7 @@ class SweepRecord:
     previous: list[dict]  # the rows of a stopped earlier run of this sweep, or none
     stop: StopSignals
     axes: list[str] = dataclasses.field(default_factory=list)  # what names a run in messages
+    begin: Callable[[], None] = lambda: None  # writes sweep.json, once a program is restored
     rows: list[dict] = dataclasses.field(default_factory=list)
     timings: list[dict] = dataclasses.field(default_factory=list)
     diverged: set[int] = dataclasses.field(default_factory=set)  # runs, by index
@@ -82,6 +83,8 @@ def _train_program(program, key, indices, checkpointer, record: SweepRecord) -> 
               "epochs_trained": 0, "seconds_per_epoch": None}  # fmt: skip
 
     def resumed(done: int) -> None:
+        if not record.timings:  # the first program restored: the sweep's files may change
+            record.begin()
         if done:
             kept = [row for row in previous if row["epoch"] <= done]
             record.rows.extend(kept)
@@ -214,14 +217,16 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
              f"{len(devices)} device(s): " + "; ".join(
                  f"{dict(zip(PROGRAM_KEY, key, strict=False))}"
                  f" × {len(idx)} runs" for key, _, idx in programs))  # fmt: skip
-    if is_main:
-        write_json(out / "sweep.json", {
-            "base": config_to_json(base), "grid": list(sweep.grid), "seeds": sweep.seeds,
-            "runs": settings, "devices": len(devices), "memory_plan": plans, **provenance(),
-        })  # fmt: skip
+
+    def begin() -> None:  # not before: a resume refused or unrestorable changes no file
+        if is_main:
+            write_json(out / "sweep.json", {
+                "base": config_to_json(base), "grid": list(sweep.grid), "seeds": sweep.seeds,
+                "runs": settings, "devices": len(devices), "memory_plan": plans, **provenance(),
+            })  # fmt: skip
 
     axes = [*parse_grid(sweep.grid), *(["seed"] if sweep.seeds > 1 else [])] or ["seed"]
-    record = SweepRecord(out, print_fn, previous, stop, axes)
+    record = SweepRecord(out, print_fn, previous, stop, axes, begin=begin)
     status = "finished"
     try:
         for number, (key, program, indices) in enumerate(programs):
@@ -243,7 +248,7 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
     finally:
         with stop.mode(DEFER):
             summary = summarize_setups(record.all_rows())
-            if is_main:
+            if is_main and record.timings:  # else no program was restored: nothing changed
                 try:
                     write_csv(out / "summary.csv", summary)
                     write_json(out / "timings.json", record.timings)
