@@ -42,6 +42,8 @@ BAD_RUN_VALUES = [
     (["--seed", "-1"], "--seed must be in [0, 2**32)"),
     (["--run-name", ""], "--run-name is empty"),
     (["--run-name", "  "], "--run-name is empty"),
+    # Estimated from the state's shapes before compiling (44 TB: more than any machine).
+    (["--env", "reacher-analytic", "--buffer-capacity", str(10**12)], "the run needs at least"),
 ]
 BAD_SWEEP_VALUES = [
     (["--devices", "-1"], "--devices must be >= 1"),

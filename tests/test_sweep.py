@@ -22,7 +22,7 @@ from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS, cli
 from mjxher import ConfigError
 from mjxher.host.grid import SweepConfig, expand, group_runs
 from mjxher.host.lock import DirectoryLock
-from mjxher.host.programs import SweepProgram
+from mjxher.host.programs import RunProgram, SweepProgram
 from mjxher.host.run import train
 from mjxher.host.sweep import run_sweep
 from mjxher.host.sweep_tables import read_rows
@@ -87,6 +87,16 @@ def test_memory_plan_refuses_what_cannot_fit_and_names_what_to_shrink():
     assert plan["buffer"] == 4 * episodes * ((TINY.steps + 1) * 10 + TINY.steps * 2) + 8
     with pytest.raises(ConfigError, match="fewer runs per device.*--buffer-capacity"):
         program.check_memory(limit_bytes=100 * 2**20)
+
+
+def test_a_single_runs_memory_is_checked_as_a_sweeps():
+    program = RunProgram(TINY)
+    plan = program.check_memory(limit_bytes=10 * 2**30)
+    # a batch of observations before and after and actions, and one hidden layer of it
+    assert plan["batch"] == 4 * TINY.batch_size * (2 * 10 + 2 + max(TINY.hidden_sizes))
+    assert plan["need_bytes"] >= plan["buffer"] + plan["batch"]
+    with pytest.raises(ConfigError, match="the run needs at least.*--batch-size"):
+        program.check_memory(limit_bytes=2**14)
 
 
 GRID = ("strategy=future,final", "alpha=0.05,0.2", "reward=sparse,dense")

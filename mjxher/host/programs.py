@@ -17,8 +17,9 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.core.config import TrainConfig
 from mjxher.core.trainer import Trainer, distinct_buffers
+from mjxher.host import memory
 from mjxher.host.divergence import finite_state_per_run
 from mjxher.host.grid import compiled_in
 from mjxher.host.rundir import config_to_json
@@ -75,10 +76,16 @@ class RunProgram(_Program):
 
         self._parts = cached(("run", program_key(config)), build)
         self.trainer = self._parts["trainer"]
+        self.key = jax.random.PRNGKey(config.seed)
+
+    def check_memory(self, limit_bytes: float | None = None) -> dict:
+        """Stop with what to shrink when the run's state cannot fit its device."""
+        shape = jax.eval_shape(self._parts["init"], self.key, self.hparams)
+        limit = memory.device_limit(jax.devices()[0]) if limit_bytes is None else limit_bytes
+        return memory.check(memory.plan(shape, 1, 1, self.config), limit, "the run")
 
     def init(self):
-        return distinct_buffers(self._parts["init"](jax.random.PRNGKey(self.config.seed),
-                                                    self.hparams))  # fmt: skip
+        return distinct_buffers(self._parts["init"](self.key, self.hparams))
 
 
 class SweepProgram(_Program):
@@ -127,38 +134,12 @@ class SweepProgram(_Program):
     def runs_per_device(self) -> int:
         return (len(self.runs) + self.padded) // len(self.devices)
 
-    def bytes_per_run(self) -> dict:
-        """Device memory of one run's state: buffer, and networks with optimizer states."""
-
-        def total(tree):
-            leaves = jax.tree.leaves(tree)
-            return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in leaves)
-
-        count = len(self.runs) + self.padded
-        return {
-            "buffer": total(self.state_shape.buffer) // count,
-            "networks_and_optimizers": total(self.state_shape.sac) // count,
-        }
-
     def check_memory(self, limit_bytes: float | None) -> dict:
         """Stop with what to shrink when the states of all runs cannot fit a device."""
-        per_run = self.bytes_per_run()
-        # The epoch keeps one extra transient copy of a run's networks and a batch; the
-        # buffer is donated, so it is held once.
-        need = self.runs_per_device * (per_run["buffer"] + 3 * per_run["networks_and_optimizers"])
-        plan = {"runs_per_device": self.runs_per_device, **per_run, "need_bytes": need}
-        if limit_bytes is None:
-            stats = self.devices[0].memory_stats() or {}
-            limit_bytes = stats.get("bytes_limit")
-        if limit_bytes is not None and need > 0.9 * limit_bytes:
-            gib = 2**30
-            raise ConfigError(
-                f"the sweep needs about {need / gib:.1f} GiB per device "
-                f"({self.runs_per_device} runs × {per_run['buffer'] / 2**20:.0f} MiB of buffer "
-                f"+ networks), more than 90% of the {limit_bytes / gib:.1f} GiB a device has: "
-                "run fewer runs per device (more devices, or fewer runs) or lower --buffer-capacity"
-            )
-        return plan
+        plan = memory.plan(self.state_shape, len(self.runs) + self.padded, self.runs_per_device,
+                           self.runs[0])  # fmt: skip
+        limit = memory.device_limit(self.devices[0]) if limit_bytes is None else limit_bytes
+        return memory.check(plan, limit, "the sweep")
 
     def init(self):
         return distinct_buffers(self._parts["init"](self.keys, self.hparams))

@@ -34,7 +34,7 @@ from mjxher.host.rundir import (
     summarize,
     write_json,
 )
-from mjxher.host.signals import DEFER, NOW, StopSignals
+from mjxher.host.signals import DEFER, StopSignals
 
 __all__ = ["train"]
 
@@ -54,16 +54,19 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
     config.validate()
     name = check_name(config.run_name or default_run_name(config), "--run-name")
     run_dir = Path(config.out_dir) / name
+    config = dataclasses.replace(config, run_name=name)
+    program = RunProgram(config)
+    program.check_memory()  # before the directory is touched, as a sweep's
     lock = open_directory(run_dir, "--run-name")
     try:
         with StopSignals() as stop:
-            return _train(dataclasses.replace(config, run_name=name), run_dir, stop, print_fn,
-                          tensorboard)  # fmt: skip
+            return _train(config, program, run_dir, stop, print_fn, tensorboard)
     finally:
         lock.release()
 
 
-def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tensorboard) -> dict:
+def _train(config: TrainConfig, program: RunProgram, run_dir: Path, stop: StopSignals, print_fn,
+           tensorboard) -> dict:  # fmt: skip
     stored = read_json(run_dir / "config.json")
     if stored is not None:
         refuse_changed_settings(run_dir, settings_differences(stored, config), "--run-name")
@@ -77,8 +80,6 @@ def _train(config: TrainConfig, run_dir: Path, stop: StopSignals, print_fn, tens
             f"another --run-name, or delete {run_dir} to start over"
         )
 
-    with stop.mode(NOW):
-        program = RunProgram(config)
     summary = {"status": "finished", "run_dir": str(run_dir), "compile_seconds": 0.0}
 
     def resumed(done: int) -> None:
