@@ -217,6 +217,8 @@ def _replace_metrics_with_other_columns(run):
         ("eval", _hidden_sizes_5, "config.json is damaged: hidden_sizes is 5"),
         ("export", _hidden_sizes_5, "config.json is damaged: hidden_sizes is 5"),
         ("eval", _replace_metrics_with_other_columns, "rows lack epoch, eval_success_rate"),
+        ("plot", _replace_metrics_with_other_columns, "rows lack epoch, eval_success_rate"),
+        ("plot", lambda run: (run / "config.json").write_text("garbage{"), "config.json ("),
     ],
 )  # fmt: skip
 def test_a_damaged_run_file_is_one_error_line_and_changes_nothing(
@@ -226,10 +228,12 @@ def test_a_damaged_run_file_is_one_error_line_and_changes_nothing(
     shutil.copytree(run_dir, copy)
     damage(copy)
     before = {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()}
-    code, _, err = cli(command, copy, *(["--episodes", "8"] if command == "eval" else []))
+    options = {"eval": ["--episodes", "8"], "plot": ["--out", tmp_path / "figure.png"]}
+    code, _, err = cli(command, copy, *options.get(command, []))
     assert code == 2
     assert message in one_error_line(err)
     assert {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()} == before
+    assert not (tmp_path / "figure.png").exists()
 
 
 def test_the_command_line_prints_nothing_but_the_error(run_dir):

@@ -179,6 +179,14 @@ def _csv_rows(path: Path) -> list[dict]:
     return rows
 
 
+def check_columns(rows: list[dict], columns: tuple[str, ...], source) -> list[dict]:
+    """`rows` as read from `source`, refused in one line where one lacks a column that
+    mjxher's metrics.csv or results.csv has."""
+    if any(column not in row for row in rows for column in columns):
+        raise ConfigError(f"{source} is not mjxher's: its rows lack {', '.join(columns)}")
+    return rows
+
+
 def whole_lines(path: Path) -> list[str]:
     """The lines of a table that a killed process may have cut mid-row: a last line
     without its newline is left out (its last number may be cut short too)."""

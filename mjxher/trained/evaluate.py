@@ -238,7 +238,7 @@ def evaluate(policy: RestoredPolicy, episodes: int = 500, seed: int = 0) -> dict
 
 def trained_success(run: Run, epoch: int) -> float | None:
     """The success rate that training's own evaluation measured after `epoch`, if logged."""
-    from mjxher.host.rundir import read_history
+    from mjxher.host.rundir import check_columns, read_history
     from mjxher.host.sweep_tables import read_rows
 
     if run.index is None:
@@ -248,9 +248,11 @@ def trained_success(run: Run, epoch: int) -> float | None:
         path = run.checkpoints.parents[1] / "results.csv"
         rows = read_rows(path) if path.exists() else []
     columns = ("epoch", "eval_success_rate", *(() if run.index is None else ("run",)))
-    if any(column not in row for row in rows for column in columns):
-        raise ConfigError(f"{path} is not mjxher's: its rows lack {', '.join(columns)}")
-    rows = [row for row in rows if run.index is None or int(row["run"]) == run.index]
+    rows = [
+        row
+        for row in check_columns(rows, columns, path)
+        if run.index is None or int(row["run"]) == run.index
+    ]
     match = [row for row in rows if int(row["epoch"]) == epoch]
     return float(match[-1]["eval_success_rate"]) if match else None
 

@@ -12,10 +12,12 @@ import tyro
 
 from mjxher.core.config import ConfigError
 from mjxher.host.grid import STATIC, TRACED, parse_grid
-from mjxher.host.rundir import read_json
+from mjxher.host.rundir import check_columns, read_json
 from mjxher.host.sweep_tables import read_rows
 
 SETTINGS = (*TRACED, *STATIC)
+# The columns a figure reads from each row.
+DRAWN = ("epoch", "eval_success_rate", "eval_return")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,12 +45,13 @@ class PlotConfig:
 def read_epochs(folder: Path) -> list[dict]:
     """Rows (one per run and epoch, with the run's settings) of a run or sweep folder."""
     if (folder / "results.csv").exists():
-        return [
-            {**row, "run": f"{folder}:{row['run']}"} for row in read_rows(folder / "results.csv")
-        ]
+        rows = check_columns(
+            read_rows(folder / "results.csv"), ("run", *DRAWN), folder / "results.csv"
+        )
+        return [{**row, "run": f"{folder}:{row['run']}"} for row in rows]
     if (folder / "metrics.csv").exists() and (folder / "config.json").exists():
         settings = read_json(folder / "config.json", hint="")
-        rows = read_rows(folder / "metrics.csv")
+        rows = check_columns(read_rows(folder / "metrics.csv"), DRAWN, folder / "metrics.csv")
         return [{**{n: settings.get(n) for n in SETTINGS}, "seed": settings.get("seed"),
                  **row, "run": str(folder)} for row in rows]  # fmt: skip
     raise ConfigError(f"{folder} holds no results.csv (a sweep) or metrics.csv (a run)")
