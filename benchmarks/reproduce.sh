@@ -98,7 +98,8 @@ case $step in
     # iterations of 10 line-search steps (vmapped, MJX runs every line-search step, and
     # Newton iterations until the slowest env is done: BENCHMARKS.md), or stopped at a
     # float32-sized tolerance; then with XLA command buffers capturing the solver's loops.
-    # (Below 5 line-search steps or 6 Newton iterations push fails in C: BENCHMARKS.md.)
+    # (Below 5 line-search steps or 6 Newton iterations push fails in C: BENCHMARKS.md,
+    # "Dropped optimisations".)
     run envstep-push-solver 280 python benchmarks/env_step.py --env panda-push \
       --batch-sizes 16 --compile-threads 6 --solver ls_iterations=5 tolerance=1e-6 \
       iterations=8,ls_iterations=5 iterations=6,ls_iterations=5 \
