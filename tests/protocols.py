@@ -5,6 +5,9 @@ persistent compile cache by subprocesses), and train.py's main run in this proce
 import contextlib
 import importlib.util
 import io
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 from mjxher import TrainConfig
@@ -55,3 +58,14 @@ def one_error_line(err: str) -> str:
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), err
     return lines[0]
+
+
+def train_process(*args, unset=(), **env) -> subprocess.CompletedProcess:
+    """train.py ARGS in a fresh process, as a user runs it (on the CPU), with `env` added
+    to the environment and `unset` taken out."""
+    env = {**{k: v for k, v in os.environ.items() if k not in unset}, "JAX_PLATFORMS": "cpu",
+           **env}  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "train.py", *(os.fsencode(str(arg)) for arg in args)], cwd=ROOT,
+        capture_output=True, text=True, errors="replace", timeout=600, env=env,
+    )  # fmt: skip

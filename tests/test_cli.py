@@ -1,22 +1,17 @@
 """train.py: every option documented, bad values refused with one line and exit code 2."""
 
 import dataclasses
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from protocols import cli, one_error_line
+from protocols import cli, one_error_line, train_process
 
 from mjxher.core.config import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_cli(*args):
-    return subprocess.run(
-        [sys.executable, "train.py", *args], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
+run_cli = train_process
 
 
 def test_help_documents_every_option():

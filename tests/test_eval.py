@@ -7,16 +7,13 @@ the transfer tests use the committed exported policies of a real run."""
 import csv
 import dataclasses
 import json
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
-from protocols import cli, one_error_line
+from protocols import cli, one_error_line, train_process
 
 from mjxher import TrainConfig, Trainer
 from mjxher.host.grid import SweepConfig
@@ -53,13 +50,7 @@ def sweep_dir(tmp_path_factory) -> Path:
     return out / "sw"
 
 
-def run_cli(*args, unset=(), **env):
-    """train.py ARGS in a subprocess, with `env` added to the environment and `unset` taken out."""
-    env = {**{k: v for k, v in os.environ.items() if k not in unset}, **env}
-    return subprocess.run(
-        [sys.executable, "train.py", *map(str, args)], cwd=ROOT, capture_output=True,
-        text=True, timeout=600, env=env,
-    )  # fmt: skip
+run_cli = train_process
 
 
 def test_eval_reports_the_last_or_a_chosen_epoch(run_dir):

@@ -23,15 +23,13 @@ from pathlib import Path
 
 import jax
 import pytest
-from protocols import CLI, ROOT, TINY, TINY_FLAGS, cli, one_error_line
+from protocols import CLI, ROOT, TINY, TINY_FLAGS, cli, one_error_line, train_process
 
 from mjxher import ConfigError
 from mjxher.host.checkpoint import Checkpointer
-from mjxher.host.grid import SweepConfig
 from mjxher.host.lock import DirectoryLock
 from mjxher.host.run import train
 from mjxher.host.rundir import read_history
-from mjxher.host.sweep import run_sweep
 
 SINGLE = dataclasses.replace(TINY, epochs=2, checkpoint=True)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
@@ -66,11 +64,7 @@ def snapshot(run_dir: Path) -> dict:
 
 def command(*args) -> tuple[int, str, str]:
     """train.py ARGS in a subprocess, as a user runs it: exit code, stdout, stderr."""
-    done = subprocess.run(
-        [sys.executable, "train.py", *(os.fsencode(str(arg)) for arg in args)], cwd=ROOT,
-        capture_output=True, text=True, errors="replace", timeout=300,
-        env={**os.environ, "JAX_PLATFORMS": "cpu"},
-    )  # fmt: skip
+    done = train_process(*args)
     return done.returncode, done.stdout, done.stderr
 
 
@@ -436,25 +430,16 @@ def test_no_readable_checkpoint_is_one_error_naming_each(finished, tmp_path):
     assert snapshot(tmp_path / "copy") == before
 
 
-@pytest.mark.parametrize("kind", ["run", "sweep"])
-def test_no_readable_checkpoint_prints_our_line_only(finished, tmp_path, kind):
+def test_no_readable_checkpoint_prints_our_line_only(finished, tmp_path):
     """Both checkpoints cut short: orbax gives up on reads still in flight, whose
-    coroutines raise as they are discarded (hundreds of reports for a sweep); the user
-    reads the one error line."""
-    if kind == "run":
-        copy_of(finished, tmp_path)
-        steps, args = tmp_path / "copy" / "checkpoints", ["--run-name", "copy"]
-    else:
-        sweep = SweepConfig(base=dataclasses.replace(SINGLE, out_dir=tmp_path), grid=("k=1,2",),
-                            name="copy")  # fmt: skip
-        run_sweep(sweep, print_fn=quiet)
-        steps = tmp_path / "copy" / "checkpoints" / "program-0"
-        args = ["--grid", "k=1,2", "--name", "copy"]
-    truncate(steps / "2")
-    truncate(steps / "1")
+    coroutines raise as they are discarded; the user reads the one error line (a
+    sweep's: test_sweep)."""
+    copy_of(finished, tmp_path)
+    truncate(tmp_path / "copy" / "checkpoints" / "2")
+    truncate(tmp_path / "copy" / "checkpoints" / "1")
     before = snapshot(tmp_path / "copy")
-    code, _, err = command(*(["sweep"] if kind == "sweep" else ["quick"]), *TINY_FLAGS,
-                           "--epochs", 3, "--out-dir", tmp_path, *args)  # fmt: skip
+    code, _, err = command("quick", *TINY_FLAGS, "--epochs", 3, "--out-dir", tmp_path,
+                           "--run-name", "copy")  # fmt: skip
     assert code == 1 and "no checkpoint of" in one_error_line(err)
     assert snapshot(tmp_path / "copy") == before
 

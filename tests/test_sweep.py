@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from fresh_process import run_script
-from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS, cli
+from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS, cli, one_error_line, train_process
 
 from mjxher import ConfigError
 from mjxher.host.grid import SweepConfig, expand, group_runs
@@ -195,6 +195,25 @@ def test_a_sweep_whose_results_csv_was_cut_resumes_to_the_same_rows(sweep_result
     assert any("resumed at epoch 1" in line for line in lines), lines
     untimed = lambda rows: [{k: v for k, v in r.items() if k != "epoch_seconds"} for r in rows]  # noqa: E731
     assert sorted(untimed(again["rows"]), key=str) == sorted(untimed(result["rows"]), key=str)
+
+
+def test_no_readable_checkpoint_of_a_sweep_prints_our_line_only(stopped_and_resumed, tmp_path):
+    """Both checkpoints cut short: orbax gives up on reads still in flight, hundreds of
+    coroutines that raise as they are discarded; the user reads the one error line, and
+    no file of the sweep changes (its sweep.json and tables were rewritten before)."""
+    copy = tmp_path / Path(stopped_and_resumed.result["dir"]).name
+    shutil.copytree(stopped_and_resumed.result["dir"], copy)
+    for step in ("1", "2"):
+        data = copy / "checkpoints" / "program-0" / step / "default" / "ocdbt.process_0" / "d"
+        largest = max(data.iterdir(), key=lambda path: path.stat().st_size)
+        os.truncate(largest, largest.stat().st_size // 2)
+    files = lambda: {p: p.read_bytes() for p in copy.rglob("*") if p.name != ".lock"  # noqa: E731
+                     and p.is_file()}  # fmt: skip
+    before = files()
+    done = train_process("sweep", *TINY_FLAGS, "--epochs", 3, "--out-dir", tmp_path,
+                         "--grid", *GRID, "--name", copy.name)  # fmt: skip
+    assert done.returncode == 1 and "no checkpoint of" in one_error_line(done.stderr)
+    assert files() == before
 
 
 def test_a_stopped_sweep_keeps_its_epoch_and_prints_the_command_that_resumes_it(
