@@ -20,7 +20,7 @@ import tyro
 from benchmarks.common import peak_memory_bytes, write_results
 from mjxher.core.config import TrainConfig
 from mjxher.host.grid import SweepConfig, expand
-from mjxher.host.programs import SweepProgram
+from mjxher.host.programs import Program
 from mjxher.host.provenance import provenance
 
 
@@ -39,7 +39,7 @@ class Args:
     """Output path stem (.json and .md are written)."""
 
 
-def compile_all(programs: list[SweepProgram], threads: int) -> tuple[list[float], float]:
+def compile_all(programs: list[Program], threads: int) -> tuple[list[float], float]:
     """Compile every program from its state's shapes, `threads` at a time.
 
     XLA compiles with the GIL released, so on a many-core host the programs of all R
@@ -56,7 +56,7 @@ def compile_all(programs: list[SweepProgram], threads: int) -> tuple[list[float]
     return seconds, time.perf_counter() - start
 
 
-def measure(base: TrainConfig, program: SweepProgram, plan: dict, epochs: int) -> dict:
+def measure(base: TrainConfig, program: Program, plan: dict, epochs: int) -> dict:
     runs = len(program.runs)
     state = program.init()
     state, _ = program.epoch(state)  # warm-up
@@ -78,7 +78,7 @@ def measure(base: TrainConfig, program: SweepProgram, plan: dict, epochs: int) -
 
 
 def main(args: Args) -> None:
-    programs = [SweepProgram(expand(SweepConfig(base=args.base, seeds=r))) for r in args.runs]
+    programs = [Program(expand(SweepConfig(base=args.base, seeds=r))) for r in args.runs]
     plans = [program.check_memory(None) for program in programs]  # stops before any compile
     compile_seconds, compile_wall = compile_all(programs, args.compile_threads)
     print(f"compiled {len(programs)} programs in {compile_wall:.1f} s "

@@ -277,7 +277,7 @@ def one_sigterm_before_line(n: int, epochs: int = 3) -> dict | None:
     began or after it ended: the caller's to handle, as a stop while compiling)."""
     import mjxher.host.epochs as epochs_module
     import mjxher.host.signals as signals_module
-    from mjxher.host.epochs import Epoch, run_epochs
+    from mjxher.host.epochs import DeferredWrite, run_epochs
     from mjxher.host.signals import Stopped, StopSignals
 
     ours = {epochs_module.__file__, signals_module.__file__}
@@ -306,7 +306,7 @@ def one_sigterm_before_line(n: int, epochs: int = 3) -> dict | None:
     sys.settrace(lambda frame, event, arg: each_line if traced(frame) else None)
     try:
         _, done, status = run_epochs(step, 0, 0, epochs, checkpointer, stop,
-                                     lambda epoch, *_: Epoch(lambda: written.append(epoch)),
+                                     lambda epoch, *_: DeferredWrite(lambda: written.append(epoch)),
                                      quiet)  # fmt: skip
     except Stopped:
         done, status = None, "raised"
@@ -622,15 +622,15 @@ def test_a_diverged_run_stops_and_names_the_epoch_and_the_quantities(tmp_path):
 
 
 def test_a_run_that_diverges_later_keeps_its_last_good_checkpoint(monkeypatch, tmp_path):
-    import mjxher.host.run
+    import mjxher.host.programs
 
-    real, calls = mjxher.host.run.finite_state, []
+    real, calls = mjxher.host.programs.finite_state_per_run, []
 
     def finite_until_epoch_2(sac_state):
         calls.append(1)
         return real(sac_state) & (len(calls) < 2)
 
-    monkeypatch.setattr(mjxher.host.run, "finite_state", finite_until_epoch_2)
+    monkeypatch.setattr(mjxher.host.programs, "finite_state_per_run", finite_until_epoch_2)
     config = dataclasses.replace(SINGLE, epochs=3, out_dir=tmp_path, run_name="late")
     summary = train(config, print_fn=quiet, tensorboard=False)
     assert summary["status"] == "diverged" and summary["epochs_done"] == 1

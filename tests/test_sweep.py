@@ -22,7 +22,7 @@ from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS, cli, one_error_line, t
 from mjxher import ConfigError
 from mjxher.host.grid import SweepConfig, expand, group_runs
 from mjxher.host.lock import DirectoryLock
-from mjxher.host.programs import RunProgram, SweepProgram
+from mjxher.host.programs import Program
 from mjxher.host.run import train
 from mjxher.host.sweep import run_sweep
 from mjxher.host.sweep_tables import read_rows
@@ -81,7 +81,7 @@ def test_bad_grids_are_refused(grid, message):
 
 def test_memory_plan_refuses_what_cannot_fit_and_names_what_to_shrink():
     big = dataclasses.replace(TINY, buffer_capacity=1_000_000)
-    program = SweepProgram(expand(SweepConfig(base=big, seeds=4)))
+    program = Program(expand(SweepConfig(base=big, seeds=4)))
     plan = program.check_memory(limit_bytes=10 * 2**30)
     episodes = 1_000_000 // TINY.steps  # float32 obs and actions, two int32 counters
     assert plan["buffer"] == 4 * episodes * ((TINY.steps + 1) * 10 + TINY.steps * 2) + 8
@@ -90,7 +90,7 @@ def test_memory_plan_refuses_what_cannot_fit_and_names_what_to_shrink():
 
 
 def test_a_single_runs_memory_is_checked_as_a_sweeps():
-    program = RunProgram(TINY)
+    program = Program.of_run(TINY)
     plan = program.check_memory(limit_bytes=10 * 2**30)
     # a batch of observations before and after and actions, and one hidden layer of it
     assert plan["batch"] == 4 * TINY.batch_size * (2 * 10 + 2 + max(TINY.hidden_sizes))
@@ -109,7 +109,7 @@ def stopped_and_resumed(tmp_path_factory):
     same sweep straight, for reference."""
     out = tmp_path_factory.mktemp("sweep")
     argv = ["sweep", *TINY_FLAGS, "--epochs", "2", "--out-dir", str(out), "--grid", *GRID]
-    real_dispatch, dispatched = SweepProgram.dispatch, []
+    real_dispatch, dispatched = Program.dispatch, []
 
     def dispatch_then_ctrl_c(self, state):
         result = real_dispatch(self, state)
@@ -119,7 +119,7 @@ def stopped_and_resumed(tmp_path_factory):
         return result
 
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(SweepProgram, "dispatch", dispatch_then_ctrl_c)
+        patch.setattr(Program, "dispatch", dispatch_then_ctrl_c)
         code, stopped, _ = cli(*argv)
     (sweep_dir,) = out.iterdir()
     stopped_rows = read_rows(sweep_dir / "results.csv")

@@ -4,7 +4,9 @@ Layout: `<directory>/<epoch>/` is orbax's save of the state (its `default/` item
 `StandardSave`, which readers such as `train.py eval` restore with orbax directly),
 and `<epoch>/fingerprint.json` holds two checksums of every leaf, with the leaf's name,
 and the settings of the runs the state holds, written once orbax has committed the
-epoch. Orbax reads some damaged files without complaint (zeroed bytes inside a data
+epoch. Every state has a leading axis of the runs it holds (a single run's: one); a
+run's checkpoint saved before runs were programs of one, without it, is given it on
+restore. Orbax reads some damaged files without complaint (zeroed bytes inside a data
 file restore as wrong numbers), so a restore recomputes the checksums and refuses a
 state that differs from the one saved. The newest epochs are kept (`max_to_keep`), so
 a damaged newest one falls back to the one before.
@@ -125,6 +127,36 @@ def short_cause(error: BaseException) -> str:
     return text[:240]
 
 
+# A leaf that every state holds once per run, a scalar: where it was saved without an axis,
+# the checkpoint holds one run's state without the runs axis.
+ONE_PER_RUN = ("sac", "normalizer", "count")
+
+
+def _saved_without_runs_axis(metadata, like) -> bool:
+    """Whether a checkpoint (its orbax metadata) holds one run's state without the leading
+    runs axis that `like`, a state of one run, has."""
+    if any(tuple(leaf.shape[:1]) != (1,) for leaf in jax.tree.leaves(like)):
+        return False  # a state of several runs: always saved with its axis
+    try:
+        count = metadata
+        for key in ONE_PER_RUN:
+            count = count[key]
+    except (KeyError, TypeError):
+        return False
+    return len(count.shape) == 0
+
+
+def _without_runs_axis(like):
+    """`like` without its runs axis of one, on the one device that holds it."""
+
+    def drop(leaf):
+        (device,) = leaf.sharding.device_set
+        return jax.ShapeDtypeStruct(leaf.shape[1:], leaf.dtype,
+                                    sharding=jax.sharding.SingleDeviceSharding(device))  # fmt: skip
+
+    return jax.tree.map(drop, like)
+
+
 @dataclasses.dataclass
 class Restored:
     """What `restore_newest` found: the epoch restored and its state (None when none
@@ -174,15 +206,23 @@ class Checkpointer:
 
     def restore(self, step: int, like):
         """The state saved at `step`, shaped (and sharded) like `like`. A `RunError` says
-        why when it cannot be read or differs from what was saved."""
+        why when it cannot be read or differs from what was saved.
+
+        A single run's checkpoint saved before runs were programs of one holds its state
+        without the leading runs axis: it is read as saved and given the axis (migrated;
+        later saves hold the axis)."""
         path = self.directory / str(step)
         try:
             with quiet_orbax():
                 manager = ocp.CheckpointManager(
-                    self.directory, options=ocp.CheckpointManagerOptions(read_only=True)
+                    self.directory,
+                    item_handlers=ocp.StandardCheckpointHandler(),
+                    options=ocp.CheckpointManagerOptions(read_only=True),
                 )
                 try:
-                    state = manager.restore(step, args=ocp.args.StandardRestore(like))
+                    without_axis = _saved_without_runs_axis(manager.item_metadata(step), like)
+                    target = _without_runs_axis(like) if without_axis else like
+                    state = manager.restore(step, args=ocp.args.StandardRestore(target))
                 finally:
                     manager.close()
         except Exception as error:  # orbax and TensorStore raise plain exceptions
@@ -191,6 +231,9 @@ class Checkpointer:
         saved = saved_fingerprint(path)
         if saved is not None and fingerprint(state) != saved["checksums"]:
             raise RunError(f"{path} differs from what was saved (its checksums do not match)")
+        if without_axis:
+            state = jax.tree.map(lambda x, want: jax.device_put(x[None], want.sharding), state,
+                                 like)  # fmt: skip
         return state
 
     def restore_newest(self, like, at_most: int | None = None) -> Restored | None:

@@ -172,7 +172,7 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
     check_options(sweep)
     axes = parse_grid(sweep.grid)
     check_size(sweep, axes)
-    runs, kless = [], set()
+    runs, settings_without_k = [], set()
     for values in itertools.product(*axes.values()):
         setting = dict(zip(axes, values, strict=True))
         strategy = setting.get("strategy", sweep.base.strategy)
@@ -180,9 +180,9 @@ def expand(sweep: SweepConfig) -> list[TrainConfig]:
             # none and final have no k (final relabels as kfinal with k = 1): each runs
             # once, at the k that describes it, not once per k with the same result.
             setting["k"] = her.effective_k(strategy, setting["k"])
-            if tuple(setting.items()) in kless:
+            if tuple(setting.items()) in settings_without_k:
                 continue
-            kless.add(tuple(setting.items()))
+            settings_without_k.add(tuple(setting.items()))
         for offset in range(sweep.seeds):
             settings = dict(setting, seed=sweep.base.seed + offset)
             run = dataclasses.replace(sweep.base, **settings)

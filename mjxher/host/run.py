@@ -1,4 +1,5 @@
-"""A single training run on the host: compile once, then one compiled call per epoch.
+"""A single training run on the host: a sweep of one run, through the one host loop
+(`mjxher.host.epochs`); what it writes is its own (`RunRecord`).
 
 What survives what (docs/FAULTS.md): every epoch is checkpointed before its metrics
 row is written; a stop signal finishes the epoch in flight; a damaged newest
@@ -15,26 +16,23 @@ from pathlib import Path
 
 import jax
 
-from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.core.config import TrainConfig
 from mjxher.host.checkpoint import Checkpointer
-from mjxher.host.divergence import finite_state, nonfinite
-from mjxher.host.epochs import Epoch, Owner, restore_program, train_program
+from mjxher.host.epochs import DeferredWrite, FolderRecord, ProgramRecord, RunEpoch, train_programs
+from mjxher.host.grid import SweepConfig
 from mjxher.host.logger import MetricsWriter, rewrite_metrics
-from mjxher.host.programs import RunProgram
+from mjxher.host.programs import Program
 from mjxher.host.provenance import provenance
+from mjxher.host.resume import RUN, ProgramOnDisk, check_resume
 from mjxher.host.rundir import (
     RunError,
     check_name,
     config_to_json,
     open_directory,
-    read_history,
-    read_json,
-    refuse_changed_settings,
-    settings_differences,
     summarize,
     write_json,
 )
-from mjxher.host.signals import DEFER, StopSignals
+from mjxher.host.signals import StopSignals
 
 __all__ = ["train"]
 
@@ -55,105 +53,102 @@ def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict
     name = check_name(config.run_name or default_run_name(config), "--run-name")
     run_dir = Path(config.out_dir) / name
     config = dataclasses.replace(config, run_name=name)
-    program = RunProgram(config)
+    program = Program.of_run(config)
     program.check_memory()  # before the directory is touched, as a sweep's
-    lock = open_directory(run_dir, "--run-name")
+    lock = open_directory(run_dir, RUN.flag)
     try:
         with StopSignals() as stop:
-            return _train(config, program, run_dir, stop, print_fn, tensorboard)
+            checkpointer = Checkpointer(run_dir / "checkpoints", config.keep_checkpoints,
+                                        enabled=config.checkpoint, configs=[config])  # fmt: skip
+            on_disk = ProgramOnDisk([0], 0, checkpointer.directory)
+            history = check_resume(run_dir, RUN, SweepConfig(base=config), [on_disk], [])
+            record = RunRecord(config, run_dir, history, checkpointer, print_fn, tensorboard)
+            train_programs([(program, checkpointer, record)], record, stop, print_fn)
+            return record.summary
     finally:
         lock.release()
 
 
-def _train(config: TrainConfig, program: RunProgram, run_dir: Path, stop: StopSignals, print_fn,
-           tensorboard) -> dict:  # fmt: skip
-    stored = read_json(run_dir / "config.json")
-    if stored is not None:
-        refuse_changed_settings(run_dir, settings_differences(stored, config), "--run-name")
-    history = read_history(run_dir)
-    checkpointer = Checkpointer(run_dir / "checkpoints", config.keep_checkpoints,
-                                enabled=config.checkpoint, configs=[config])  # fmt: skip
-    if history and not checkpointer.all_steps():
-        raise ConfigError(
-            f"{run_dir} holds {len(history)} finished epochs and no checkpoint to resume them "
-            "from (a run with --no-checkpoint, or its checkpoints were deleted); choose "
-            f"another --run-name, or delete {run_dir} to start over"
-        )
+class RunRecord(ProgramRecord, FolderRecord):
+    """What a single run writes: `config.json`, a row per epoch in `metrics.jsonl`,
+    `metrics.csv` and TensorBoard, its progress line, and `summary.json` at the end."""
 
-    summary = {"status": "finished", "run_dir": str(run_dir), "compile_seconds": 0.0}
+    def __init__(self, config: TrainConfig, run_dir: Path, history: list[dict],
+                 checkpointer: Checkpointer, print_fn, tensorboard: bool):  # fmt: skip
+        self.config, self.run_dir, self.history = config, run_dir, history
+        self.print_fn, self.tensorboard = print_fn, tensorboard
+        self.name = str(run_dir)
+        self.start_over = (f"delete {checkpointer.directory} and {run_dir / 'metrics.jsonl'} "
+                           "to start over")  # fmt: skip
+        self.writer: MetricsWriter | None = None  # once restored: a refused resume writes nothing
+        self.summary = {"status": "finished", "run_dir": str(run_dir), "compile_seconds": 0.0}
+        self.diverged: dict = {}
 
-    def resumed(done: int) -> None:
+    def written(self) -> int:
+        return len(self.history)
+
+    def resumed(self, done: int) -> None:
         if done:
-            del history[done:]
-            print_fn(f"resumed {run_dir} at epoch {done}")
-        write_json(run_dir / "config.json", config_to_json(config))
-        rewrite_metrics(run_dir, history)  # drops rows of epochs that no checkpoint holds
+            del self.history[done:]
+            self.print_fn(f"resumed {self.run_dir} at epoch {done}")
+        write_json(self.run_dir / "config.json", config_to_json(self.config))
+        rewrite_metrics(self.run_dir, self.history)  # drops rows of epochs no checkpoint holds
+        self.writer = MetricsWriter(self.run_dir, tensorboard=self.tensorboard)
 
-    def compiling() -> None:
-        print_fn(f"compiling one epoch of {config.env} ({config.reward}, "
-                 f"{config.strategy}, k={config.k}, {config.relabel}) on "
-                 f"{jax.devices()[0].platform} ...")  # fmt: skip
+    def compiling(self) -> None:
+        config = self.config
+        self.print_fn(f"compiling one epoch of {config.env} ({config.reward}, "
+                      f"{config.strategy}, k={config.k}, {config.relabel}) on "
+                      f"{jax.devices()[0].platform} ...")  # fmt: skip
 
-    def compiled(seconds: float) -> None:
-        summary["compile_seconds"] = seconds
-        print_fn(f"compiled in {seconds:.1f} s")
+    def compiled(self, seconds: float) -> None:
+        self.summary["compile_seconds"] = seconds
+        self.print_fn(f"compiled in {seconds:.1f} s")
 
-    owner = Owner(str(run_dir), f"delete {checkpointer.directory} and "
-                  f"{run_dir / 'metrics.jsonl'} to start over", "", resumed, compiling,
-                  compiled)  # fmt: skip
-    state, done = restore_program(program, checkpointer, stop, owner, len(history), print_fn)
-    writer = MetricsWriter(run_dir, tensorboard=tensorboard)
-    diverged = {}
-    steps_per_epoch = config.cycles * config.episodes * config.steps
-    updates_per_epoch = config.cycles * config.updates
-
-    def finish(epoch: int, state, metrics, seconds: float) -> Epoch:
-        metrics = {name: float(value) for name, value in jax.device_get(metrics).items()}
-        row = {"epoch": epoch, **metrics, "epoch_seconds": seconds,
+    def epoch(self, epoch: int, runs: list[RunEpoch], seconds: float) -> DeferredWrite:
+        (run,) = runs
+        config = self.config
+        steps_per_epoch = config.cycles * config.episodes * config.steps
+        row = {"epoch": epoch, **run.values, "epoch_seconds": seconds,
                "env_steps": epoch * steps_per_epoch,
                "env_steps_per_s": steps_per_epoch / seconds,
-               "updates_per_s": updates_per_epoch / seconds}  # fmt: skip
-        bad = nonfinite(metrics, bool(finite_state(state.sac)))
-        if bad:  # not saved, not written: the last good epoch stays the newest
-            diverged.update(epoch=epoch, quantities=bad, row=row)
-            return Epoch(commit=None, stop="diverged")
+               "updates_per_s": config.cycles * config.updates / seconds}  # fmt: skip
+        if run.not_finite:  # not saved, not written: the last good epoch stays the newest
+            self.diverged = {"epoch": epoch, "quantities": run.not_finite, "row": row}
+            return DeferredWrite(write=None, stop="diverged")
 
-        def commit():
-            writer.write(row)
-            history.append(row)
-            print_fn(progress_line(row, config.epochs))
+        def write():
+            self.writer.write(row)
+            self.history.append(row)
+            self.print_fn(progress_line(row, config.epochs))
 
-        return Epoch(commit)
+        return DeferredWrite(write)
 
-    try:
-        summary["status"] = train_program(program, state, done, config.epochs, checkpointer,
-                                          stop, owner, finish, print_fn)  # fmt: skip
-    except KeyboardInterrupt:  # stopped while compiling: a status like any other stop
-        summary["status"] = stop.status
-    except BaseException as error:
-        summary.update(status="failed", error=str(error))
-        raise
-    finally:
-        with stop.mode(DEFER):  # the run has ended: a signal now cuts no file short
-            closing = []  # a full disk may fail these too: the run's own failure is told first
-            for close in (writer.close, checkpointer.close):  # no save in flight: the loop waited
-                try:
-                    close()
-                except (OSError, RunError) as error:
-                    closing.append(error)
-            if diverged:
-                summary["diverged"] = diverged
-            summary.update(provenance(), **summarize(history))
-            try:
-                write_json(run_dir / "summary.json", summary)
-            except OSError as error:
-                if summary["status"] != "failed":  # else the first failure is what to report
-                    raise RunError(f"cannot write {run_dir / 'summary.json'}: "
-                                   f"{error.strerror or error}") from None  # fmt: skip
-            if closing and summary["status"] != "failed":
-                raise closing[0]
-            _say_how_it_ended(summary, run_dir, print_fn)
-    return summary
+    def end(self, status: str, error: BaseException | None) -> None:
+        self.summary["status"] = status
+        if error is not None:
+            self.summary["error"] = str(error)
+        if self.writer is None:  # never restored: nothing of the run's changed
+            self.summary.update(summarize(self.history))
+            return
+        closing = None  # a full disk may fail this too: the run's own failure is told first
+        try:
+            self.writer.close()
+        except OSError as failure:
+            closing = failure
+        if self.diverged:
+            self.summary["diverged"] = self.diverged
+        self.summary.update(provenance(), **summarize(self.history))
+        try:
+            write_json(self.run_dir / "summary.json", self.summary)
+        except OSError as failure:
+            if status != "failed":  # else the first failure is what to report
+                raise RunError(f"cannot write {self.run_dir / 'summary.json'}: "
+                               f"{failure.strerror or failure}") from None  # fmt: skip
+        if status != "failed":
+            if closing is not None:
+                raise closing
+            _say_how_it_ended(self.summary, self.run_dir, self.print_fn)
 
 
 def _say_how_it_ended(summary: dict, run_dir: Path, print_fn) -> None:

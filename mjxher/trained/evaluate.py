@@ -1,8 +1,9 @@
 """`train.py eval`: deterministic episodes of a checkpointed policy, as training evaluates.
 
 A run directory holds `config.json` and `checkpoints/<epoch>/`; a sweep directory
-holds `sweep.json` and `checkpoints/program-<i>/<epoch>/`, each program's state
-stacked over its runs. Only the actor and the observation normaliser are read
+holds `sweep.json` and `checkpoints/program-<i>/<epoch>/`. Each state is stacked over
+its program's runs (a run's over one; a run saved before runs were programs of one,
+unstacked, is read as it was saved). Only the actor and the observation normaliser are read
 from a checkpoint (the buffer and the optimizers are skipped), so a large sweep's
 checkpoint restores in little memory.
 """
@@ -201,8 +202,11 @@ def _restore(run: Run, epoch: int) -> RestoredPolicy:
     except RunError as error:
         raise ConfigError(str(error)) from None
     actor, stats = _at(restored, ACTOR), _at(restored, NORMALIZER)
-    if run.position is not None:  # a sweep program's state, stacked over its runs
-        actor, stats = jax.tree.map(lambda x: x[run.position], (actor, stats))
+    # A state stacked over its runs (a sweep program's, or a run's: a program of one),
+    # or a single run's saved before runs were programs of one (a scalar count).
+    position = run.position if run.position is not None else 0
+    if np.ndim(stats["count"]) == 1:
+        actor, stats = jax.tree.map(lambda x: x[position], (actor, stats))
     to_numpy = lambda tree: jax.tree.map(np.asarray, tree)  # noqa: E731
     return RestoredPolicy(run, epoch, to_numpy(actor), to_numpy(stats))
 
