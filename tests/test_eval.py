@@ -71,10 +71,13 @@ def test_restored_policy_is_the_checkpoints_actor_and_normaliser(run_dir):
     import orbax.checkpoint as ocp
 
     trainer = Trainer(TINY)
-    like = jax.eval_shape(trainer.init, jax.random.PRNGKey(0), TINY.hparams())
+    # A run is a program of one run: its state has a leading runs axis of 1.
+    one_run = lambda tree: jax.tree.map(lambda x: np.asarray(x)[None], tree)  # noqa: E731
+    like = jax.eval_shape(jax.vmap(trainer.init), one_run(jax.random.PRNGKey(0)),
+                          one_run(TINY.hparams()))  # fmt: skip
     options = ocp.CheckpointManagerOptions(read_only=True)
     manager = ocp.CheckpointManager((run_dir / "checkpoints").absolute(), options=options)
-    full = manager.restore(1, args=ocp.args.StandardRestore(like))
+    full = jax.tree.map(lambda x: x[0], manager.restore(1, args=ocp.args.StandardRestore(like)))
     manager.close()
     policy = restore_policy(find_run(run_dir), epoch=1)
     for got, want in [(policy.actor_params, full.sac.actor_params),
