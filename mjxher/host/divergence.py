@@ -25,11 +25,9 @@ def _finite(tree) -> jax.Array:
     return jnp.stack(leaves).all() if leaves else jnp.bool_(True)
 
 
-finite_state = jax.jit(_finite)
-"""Whether every float of a (single run's) state is finite."""
-
 finite_state_per_run = jax.jit(jax.vmap(_finite))
-"""The same, per run of a vmapped state: one bool per run."""
+"""Per run of a state stacked over runs (a single run's too: one run), whether every
+float of it is finite: one bool per run."""
 
 
 def nonfinite(metrics: dict[str, float], parameters_finite: bool) -> list[str]:
