@@ -69,3 +69,14 @@ def train_process(*args, unset=(), **env) -> subprocess.CompletedProcess:
         [sys.executable, "train.py", *(os.fsencode(str(arg)) for arg in args)], cwd=ROOT,
         capture_output=True, text=True, errors="replace", timeout=600, env=env,
     )  # fmt: skip
+
+
+def largest_data_file(step_dir: Path) -> Path:
+    """The largest of the data files of a checkpoint's epoch folder."""
+    return max(step_dir.glob("default/ocdbt.process_0/d/*"), key=lambda p: p.stat().st_size)
+
+
+def truncate(step_dir: Path) -> None:
+    """A checkpoint cut short: its largest data file halved."""
+    path = largest_data_file(step_dir)
+    os.truncate(path, path.stat().st_size // 2)

@@ -23,7 +23,17 @@ from pathlib import Path
 
 import jax
 import pytest
-from protocols import CLI, ROOT, TINY, TINY_FLAGS, cli, one_error_line, train_process
+from protocols import (
+    CLI,
+    ROOT,
+    TINY,
+    TINY_FLAGS,
+    cli,
+    largest_data_file,
+    one_error_line,
+    train_process,
+    truncate,
+)
 
 from mjxher import ConfigError
 from mjxher.host.checkpoint import Checkpointer
@@ -376,15 +386,6 @@ def test_one_signal_delivered_again_counts_once(monkeypatch):
 # Damaged checkpoints.
 
 
-def largest_data_file(step_dir: Path) -> Path:
-    return max(step_dir.glob("default/ocdbt.process_0/d/*"), key=lambda p: p.stat().st_size)
-
-
-def truncate(step_dir: Path) -> None:
-    path = largest_data_file(step_dir)
-    os.truncate(path, path.stat().st_size // 2)
-
-
 def zero_bytes(step_dir: Path) -> None:
     """Bytes that orbax reads back without an error, as wrong numbers."""
     path = largest_data_file(step_dir)
@@ -417,30 +418,18 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(finished, tmp_path, d
 
 
 def test_no_readable_checkpoint_is_one_error_naming_each(finished, tmp_path):
-    copy_of(finished, tmp_path)
-    checkpoints = tmp_path / "copy" / "checkpoints"
-    truncate(checkpoints / "2")
-    delete_manifest(checkpoints / "1")
-    before = snapshot(tmp_path / "copy")
-    code, _, err = cli("quick", *TINY_FLAGS, "--epochs", 2, "--out-dir", tmp_path,
-                       "--run-name", "copy")  # fmt: skip
-    line = one_error_line(err)
-    assert code == 1 and "no checkpoint of" in line
-    assert "epoch 2: " in line and "epoch 1: " in line and "cannot be read" in line
-    assert snapshot(tmp_path / "copy") == before
-
-
-def test_no_readable_checkpoint_prints_our_line_only(finished, tmp_path):
-    """Both checkpoints cut short: orbax gives up on reads still in flight, whose
-    coroutines raise as they are discarded; the user reads the one error line (a
-    sweep's: test_sweep)."""
+    """Both checkpoints cut short, in a fresh process as a user runs it: orbax gives up on
+    reads still in flight, whose coroutines raise as they are discarded; the user reads
+    the one error line (a sweep's: test_sweep)."""
     copy_of(finished, tmp_path)
     truncate(tmp_path / "copy" / "checkpoints" / "2")
     truncate(tmp_path / "copy" / "checkpoints" / "1")
     before = snapshot(tmp_path / "copy")
     code, _, err = command("quick", *TINY_FLAGS, "--epochs", 3, "--out-dir", tmp_path,
                            "--run-name", "copy")  # fmt: skip
-    assert code == 1 and "no checkpoint of" in one_error_line(err)
+    line = one_error_line(err)
+    assert code == 1 and "no checkpoint of" in line
+    assert "epoch 2: " in line and "epoch 1: " in line and "cannot be read" in line
     assert snapshot(tmp_path / "copy") == before
 
 

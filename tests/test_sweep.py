@@ -17,7 +17,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from fresh_process import run_script
-from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS, cli, one_error_line, train_process
+from protocols import (
+    THREE_STRATEGIES,
+    TINY,
+    TINY_FLAGS,
+    cli,
+    one_error_line,
+    train_process,
+    truncate,
+)
 
 from mjxher import ConfigError
 from mjxher.host.grid import SweepConfig, expand, group_runs
@@ -204,9 +212,7 @@ def test_no_readable_checkpoint_of_a_sweep_prints_our_line_only(stopped_and_resu
     copy = tmp_path / Path(stopped_and_resumed.result["dir"]).name
     shutil.copytree(stopped_and_resumed.result["dir"], copy)
     for step in ("1", "2"):
-        data = copy / "checkpoints" / "program-0" / step / "default" / "ocdbt.process_0" / "d"
-        largest = max(data.iterdir(), key=lambda path: path.stat().st_size)
-        os.truncate(largest, largest.stat().st_size // 2)
+        truncate(copy / "checkpoints" / "program-0" / step)
     files = lambda: {p: p.read_bytes() for p in copy.rglob("*") if p.name != ".lock"  # noqa: E731
                      and p.is_file()}  # fmt: skip
     before = files()

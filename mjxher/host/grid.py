@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import os
 import typing
 from typing import Annotated, Literal
 
@@ -25,6 +24,7 @@ from mjxher.core.config import (
 )
 from mjxher.core.config import TRACED as TRACED_ROLE
 from mjxher.host.cpu_flags import cuda_plugin_installed
+from mjxher.host.memory import host_bytes
 from mjxher.host.rundir import MAY_CHANGE_ON_RESUME
 
 
@@ -145,7 +145,7 @@ def check_size(sweep: SweepConfig, axes: dict[str, list]) -> int:
         )
     if not cuda_plugin_installed():  # the devices are this host's CPUs: buffers use its RAM
         need = count * base_buffer_bytes(sweep.base)
-        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        have = host_bytes()
         if need > 0.8 * have:
             raise ConfigError(
                 f"the sweep's {count:,} replay buffers need up to {need / 2**30:.1f} GiB, more "
