@@ -30,10 +30,6 @@ from typing import Annotated
 if sys.platform == "linux" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-from mjxher.host.cpu_flags import use_classic_cpu_emitters
-
-use_classic_cpu_emitters()  # before XLA starts
-
 import tyro
 
 from mjxher.core.config import ConfigError, TrainConfig
@@ -118,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
+    if isinstance(config, TrainConfig | SweepConfig):
+        _name_versions_not_pinned()
     compile_cache.enable()
     drop_closed_loop_reports()  # the process's exception hooks: this entry point's to set
     try:
@@ -229,6 +227,16 @@ def _take_over_early_signals(argv: list[str]) -> bool:
     else:
         signals.record_early(_early_signals)
     return bool(signals.EARLY)
+
+
+def _name_versions_not_pinned() -> None:
+    """A training run's first line, where its packages are not the tested set: results
+    from other versions (a GPU machine's own, say) must say so (they record them too)."""
+    from mjxher.host.provenance import differing_from_pins
+
+    differ = differing_from_pins()
+    if differ:
+        print(f"note: not the tested set (constraints.txt): {', '.join(differ)}", flush=True)
 
 
 def _os_error(error: OSError) -> int:

@@ -59,7 +59,7 @@ def stage_functions(trainer: Trainer, hp):
 
     def stores(state):
         def one(buffer, key):
-            return trainer.store(buffer, *episodes, key), None
+            return trainer.store(buffer, *episodes, key, hp), None
 
         return jax.lax.scan(one, state.buffer, keys(state.key, cfg.cycles))[0]
 
@@ -140,7 +140,4 @@ def _cost(compiled) -> dict:
 
 
 if __name__ == "__main__":
-    from mjxher.host.cpu_flags import use_classic_cpu_emitters
-
-    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

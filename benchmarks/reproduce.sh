@@ -27,14 +27,19 @@ if [[ -z ${MJXHER_COMMIT:-} && -e COMMIT ]]; then export MJXHER_COMMIT=$(<COMMIT
 # The benchmark scripts import `benchmarks.common` and `tools`: the repo root on the path.
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 
-# The physics CI tests: the GPU machine's wheels come from
-#   MUJOCO_VERSION=$(sed -n 's/^mujoco==//p' constraints.txt) bash ../shared/tools/gpu_wheels.sh
-# (its jax is the machine's own). Each step's versions go to OUT_DIR/versions.json.
-pinned=$(sed -n 's/^mujoco==//p' constraints.txt)
-python -c "from mjxher.host.provenance import versions; import json; print(json.dumps(versions()))" \
-  >"$out/versions.json" || exit 1
-grep -q "\"mujoco-mjx\": \"$pinned\"" "$out/versions.json" \
-  || { echo "mujoco-mjx is not constraints.txt's $pinned: $(cat "$out/versions.json")" >&2; exit 1; }
+# The set CI tests, but jax's GPU build: the GPU machine's wheels come from
+#   python benchmarks/gpu_wheels.py   (carry .whl; its docstring has the install line)
+# Each step's versions go to OUT_DIR/versions.json, and what differs from the pins to its
+# first line.
+python - "$out/versions.json" <<'EOF' || exit 1
+import json, sys
+from mjxher.host.provenance import VERSIONED, differing_from_pins, versions
+differ = differing_from_pins()
+json.dump({"versions": versions(), "differs_from_pins": differ}, open(sys.argv[1], "w"))
+print("versions: constraints.txt" + (" but " + ", ".join(differ) if differ else ""))
+decisive = [d for d in differ if d.split()[0] in VERSIONED]
+sys.exit(f"not the pinned physics or learner: {decisive}; carry .whl" if decisive else 0)
+EOF
 
 run() {  # run NAME LIMIT COMMAND...: the command's output in OUT_DIR/NAME.log
   local name=$1 limit=$2

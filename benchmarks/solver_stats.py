@@ -65,7 +65,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from mjxher.host.cpu_flags import use_classic_cpu_emitters
-
-    use_classic_cpu_emitters()  # before XLA starts
     main()

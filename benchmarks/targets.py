@@ -145,7 +145,4 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
-    from mjxher.host.cpu_flags import use_classic_cpu_emitters
-
-    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

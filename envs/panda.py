@@ -1,11 +1,4 @@
-"""PandaReach in MJX: panda-gym's PandaReach-v3 task on our own Panda MJCF.
-
-On CPU, jaxlib 0.10's new XLA fusion emitters run MJX 10-2000x slower than without
-them (measured on 2 cores: mjx.step 10 ms vs 0.9 ms, a 16-env step of this env 10 s
-vs 5 ms). Turn them off per jit with `jax.jit(f, compiler_options=XLA_CPU_OPTIONS)`,
-or for the process with XLA_FLAGS=--xla_cpu_use_fusion_emitters=false set before
-its first compile (XLA reads the variable once).
-"""
+"""PandaReach in MJX: panda-gym's PandaReach-v3 task on our own Panda MJCF."""
 
 from __future__ import annotations
 
@@ -23,7 +16,6 @@ from envs.arm import ArmDynamics, ldl, ldl_solve
 from envs.base import CONTROLS, GoalEnv, layout_slices
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda.xml"
-XLA_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}  # CPU only: see the module doc
 NEUTRAL = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
 # The first parts of every Panda task's observation: (name, width, meaning).
 EE_PARTS = (

@@ -4,8 +4,7 @@ Layers, each importing only those above it: `mjxher.core` (the compiled program:
 HER, buffer, SAC, the trainer), `mjxher.host` (what runs runs and sweeps: checkpoints,
 signals, run folders, grids) and `mjxher.trained` (what reads a trained run: eval,
 export, the NumPy policy, plots, videos). Importing mjxher changes nothing in the
-process: on a CPU, call `mjxher.host.cpu_flags.use_classic_cpu_emitters()` before the
-first computation for MJX's fast XLA flags (train.py does).
+process.
 """
 
 from mjxher.core.config import ConfigError, HParams, TrainConfig

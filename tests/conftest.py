@@ -6,9 +6,6 @@ import time
 import pytest
 
 from envs import make_env
-from mjxher.host.cpu_flags import use_classic_cpu_emitters
-
-use_classic_cpu_emitters()  # before XLA starts; test subprocesses inherit it
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from fresh_process import run_script
 
-from envs.panda import MODEL_PATH, XLA_CPU_OPTIONS, PandaReach, arm_alone
+from envs.panda import MODEL_PATH, PandaReach, arm_alone
 from envs.panda_analytic import ArmDynamics, PandaReachAnalytic
 
 # float64 needs its own process: the suite runs in float32.
@@ -82,10 +82,6 @@ print(json.dumps(result))
 """
 
 
-def jit(fn):
-    return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
-
-
 @pytest.mark.slow  # a fresh x64 process; the float32 episodes below pin it to MJX in use
 def test_dynamics_match_mujoco_c_in_float64():
     """300 random states (angles over the joint ranges, speeds to 3 rad/s, torques past
@@ -109,7 +105,7 @@ def envs():
 @pytest.fixture(scope="module")
 def steps(envs):
     """Each env's batched step, compiled once for both tests (MJX's takes ~30 s)."""
-    return tuple(jit(jax.vmap(env.step)) for env in envs)
+    return tuple(jax.jit(jax.vmap(env.step)) for env in envs)
 
 
 def _random_states(env, key, n):
@@ -171,7 +167,7 @@ def test_scripted_episodes_follow_the_mjx_panda(envs, steps):
     keys = jax.random.split(jax.random.PRNGKey(4), BATCH)
     trajectories = []
     for env, step in zip(envs, steps, strict=True):
-        state = jit(jax.vmap(env.reset))(keys)
+        state = jax.jit(jax.vmap(env.reset))(keys)
         ee, rewards, clearance = [], [], []
         for _ in range(env.episode_length):  # a Python loop: one compile of the step
             obs = state.obs

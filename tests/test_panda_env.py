@@ -11,22 +11,13 @@ from fresh_process import run_script
 from mujoco import mjx
 from panda_gym_reference import panda_gym_motion
 
-from envs.panda import NEUTRAL, XLA_CPU_OPTIONS, PandaReach
+from envs.panda import NEUTRAL, PandaReach
 from envs.panda_analytic import PandaReachAnalytic
 
 REFERENCE = Path(__file__).parent / "reference" / "panda_fk.npz"
 NEUTRAL_EE = (0.0384, 0.0, 0.1974)  # TASKS.md, rounded to 0.1 mm
 # The behavioural tests run on both: MJX, and the closed-form dynamics of the same MJCF.
 ENVS = {"mjx": PandaReach, "closed-form": PandaReachAnalytic}
-
-
-def jit(fn):
-    """jax.jit without XLA's new CPU fusion emitters, which run MJX 10-2000x slower.
-
-    Per jit, as XLA_FLAGS only counts if set before the session's first compile,
-    and other test modules compile at import.
-    """
-    return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +50,7 @@ def goal_of(state):
 
 @pytest.fixture(scope="module")
 def reset(env):
-    return jit(env.reset)
+    return jax.jit(env.reset)
 
 
 @pytest.fixture(scope="module")
@@ -73,12 +64,12 @@ def stepping():
     the MJX env's control code on the same model's equations, and test_panda_analytic
     pins its steps to MJX's (an MJX step compiled for over a minute on CI's two cores)."""
     env = PandaReachAnalytic()
-    return env, jit(env.reset)(jax.random.PRNGKey(0)), jit(env.step)
+    return env, jax.jit(env.reset)(jax.random.PRNGKey(0)), jax.jit(env.step)
 
 
 def test_forward_kinematics_matches_panda_gym(mjx_env, reference):
     env, (joint_angles, ee) = mjx_env, reference
-    err = np.linalg.norm(np.asarray(jit(env.forward_kinematics)(joint_angles)) - ee, axis=-1)
+    err = np.linalg.norm(np.asarray(jax.jit(env.forward_kinematics)(joint_angles)) - ee, axis=-1)
     print(f"FK float32: max error {err.max():.2e} m over {len(err)} poses")
     assert err.max() < 1e-4  # measured 2.5e-7 m: float32 rounding only
 
@@ -112,7 +103,7 @@ def test_mjx_and_c_kinematics_agree(mjx_env, reference):
     def mjx_site(q):
         return mjx.kinematics(env.model, mjx.make_data(env.model).replace(qpos=q)).site_xpos[site]
 
-    mjx_pos = np.asarray(jit(jax.vmap(mjx_site))(jnp.asarray(joint_angles, jnp.float32)))
+    mjx_pos = np.asarray(jax.jit(jax.vmap(mjx_site))(jnp.asarray(joint_angles, jnp.float32)))
     ours = np.asarray(env.forward_kinematics(joint_angles))
     c_err = np.linalg.norm(c_pos - ee, axis=-1).max()
     print(f"C MuJoCo vs panda-gym {c_err:.2e} m; MJX vs C {np.abs(mjx_pos - c_pos).max():.2e} m")
@@ -132,7 +123,7 @@ def test_reset(env, start):
 
 
 def test_goal_distribution(env):
-    goals = jit(jax.vmap(lambda k: env.reset(k).obs[6:9]))(
+    goals = jax.jit(jax.vmap(lambda k: env.reset(k).obs[6:9]))(
         jax.random.split(jax.random.PRNGKey(1), 2000)
     )
     goals = np.asarray(goals)
@@ -187,7 +178,7 @@ def test_scripted_policy_reaches_the_goal():
     compiling this rollout for MJX too took 100 s of CI's two cores."""
     env = PandaReachAnalytic()
 
-    @jit
+    @jax.jit
     def final_success(keys):
         state = jax.vmap(env.reset)(keys)
 
@@ -239,8 +230,8 @@ def test_joint_control():
     for a minute on CI's two cores)."""
     env = PandaReachAnalytic(control="joints")
     assert (env.action_size, env.observation_size) == (7, 9)
-    start = jit(env.reset)(jax.random.PRNGKey(0))
-    step = jit(jax.vmap(env.step, in_axes=(None, 0)))
+    start = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    step = jax.jit(jax.vmap(env.step, in_axes=(None, 0)))
     actions = jnp.concatenate([jnp.zeros((1, 7)), jnp.eye(7), -jnp.eye(7)])
     moved = np.asarray(step(start, actions).pipeline_state.qpos - start.pipeline_state.qpos)
     assert np.abs(moved[0]).max() < 1e-4  # zeros hold the pose

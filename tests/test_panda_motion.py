@@ -13,7 +13,7 @@ import pytest
 from panda_gym_reference import panda_gym_motion
 
 from envs import make_env
-from envs.panda import XLA_CPU_OPTIONS, PandaReach
+from envs.panda import PandaReach
 from tools.panda_gym_motion import DOWN, EPISODE_LENGTH, SATURATED, Args, measure_ours
 
 # Over panda-gym's 10,000 random steps its ee moved at most 0.083 m, ours 0.096 m (the
@@ -68,16 +68,12 @@ def test_held_down_stops_on_the_table_as_panda_gym():
     to z = -6.7 cm and ended 15 cm from panda-gym's."""
     env = PandaReach()
     start = env.reset(jax.random.PRNGKey(0))
-    options = XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None
 
     def step(state, _):
         state = env.step(state, jnp.asarray(SATURATED[DOWN], jnp.float32))
         return state, state.obs[:3]
 
-    episode = jax.jit(
-        lambda state: jax.lax.scan(step, state, None, length=EPISODE_LENGTH)[1],
-        compiler_options=options,
-    )
+    episode = jax.jit(lambda state: jax.lax.scan(step, state, None, length=EPISODE_LENGTH)[1])
     ours = np.concatenate([np.asarray(start.obs[None, :3]), np.asarray(episode(start))])
     theirs = np.array(panda_gym_motion()["saturated"]["down_ee_m"])
     gap = np.linalg.norm(ours - theirs, axis=-1)

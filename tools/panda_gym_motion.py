@@ -329,7 +329,4 @@ def print_table(result: dict) -> None:
 
 
 if __name__ == "__main__":
-    from mjxher.host.cpu_flags import use_classic_cpu_emitters
-
-    use_classic_cpu_emitters()  # before XLA starts
     main(tyro.cli(Args))

@@ -23,8 +23,7 @@ from mjxher.core.config import (
     static_in_insert_mode,
 )
 from mjxher.core.config import TRACED as TRACED_ROLE
-from mjxher.host.cpu_flags import cuda_plugin_installed
-from mjxher.host.memory import host_bytes
+from mjxher.host.memory import cuda_plugin_installed, host_bytes
 from mjxher.host.rundir import MAY_CHANGE_ON_RESUME
 
 

@@ -4,6 +4,7 @@ RESOURCE_EXHAUSTED after minutes of compiling."""
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
 
 import jax
@@ -18,6 +19,18 @@ USABLE = 0.9
 
 def tree_bytes(tree) -> int:
     return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in jax.tree.leaves(tree))
+
+
+def cuda_plugin_installed() -> bool:
+    """Whether jax can run on a GPU here; without, the devices are the host's CPUs (asked
+    of the installed packages, before jax starts its backends)."""
+    for name in ("jax-cuda12-plugin", "jax-cuda13-plugin"):
+        try:
+            importlib.metadata.version(name)
+            return True
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return False
 
 
 def host_bytes() -> int:

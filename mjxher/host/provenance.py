@@ -38,7 +38,17 @@ RUNNING_COMMIT = commit()
 
 
 # The packages whose versions decide a figure: the physics, the env API, the learner.
-VERSIONED = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "numpy")
+VERSIONED = (
+    "jax",
+    "jaxlib",
+    "mujoco",
+    "mujoco-mjx",
+    "brax",
+    "flax",
+    "optax",
+    "orbax-checkpoint",
+    "numpy",
+)
 
 
 def versions(*extra: str) -> dict[str, str]:
@@ -53,6 +63,64 @@ def versions(*extra: str) -> dict[str, str]:
     return found
 
 
+# The tested set; absent where mjxher was installed from a wheel, not a clone.
+CONSTRAINTS = ROOT / "constraints.txt"
+
+
+def normalise(name: str) -> str:
+    """A distribution's name as pip compares them."""
+    return name.lower().replace("_", "-").replace(".", "-")
+
+
+def pinned() -> dict[str, str]:
+    """constraints.txt's `name==version` lines by normalised name ({} without the file)."""
+    if not CONSTRAINTS.exists():
+        return {}
+    pins = {}
+    for line in CONSTRAINTS.read_text().splitlines():
+        line = line.split("#")[0].strip()
+        if line:
+            name, version = line.split("==")
+            pins[normalise(name)] = version
+    return pins
+
+
+def differing_from_pins() -> list[str]:
+    """Each installed package whose version is not constraints.txt's, as "name version
+    (pinned version)"; those of VERSIONED also when missing. Pinned tools a run does not
+    load (pytest, gymnasium) count only where they are installed."""
+    differ = []
+    for name, version in pinned().items():
+        try:
+            installed = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            if name not in VERSIONED:
+                continue
+            installed = "missing"
+        if installed != version:
+            differ.append(f"{name} {installed} (pinned {version})")
+    return differ
+
+
+def runtime_dependencies(distribution: str = "mjxher") -> set[str]:
+    """The normalised names of what `pip install mjxher` brings (no extras), mjxher left
+    out: the packages constraints.txt must pin and the GPU machine must get."""
+    from packaging.requirements import Requirement
+
+    seen: set[str] = set()
+    todo = [distribution]
+    while todo:
+        name = normalise(todo.pop())
+        if name in seen:
+            continue
+        seen.add(name)
+        for text in importlib.metadata.distribution(name).requires or []:
+            requirement = Requirement(text)
+            if requirement.marker is None or requirement.marker.evaluate({"extra": ""}):
+                todo.append(requirement.name)
+    return seen - {normalise(distribution)}
+
+
 def provenance() -> dict:
     device = jax.devices()[0]
     return {
@@ -61,6 +129,7 @@ def provenance() -> dict:
         "device_count": jax.device_count(),
         "jax": jax.__version__,
         "versions": versions(),
+        "differs_from_pins": differing_from_pins(),
         "commit": RUNNING_COMMIT,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }

@@ -8,7 +8,6 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.panda import XLA_CPU_OPTIONS
 from envs.panda_push import N_ARM
 
 
@@ -23,9 +22,7 @@ def resting_cube_motion(obs0, obs, ee, cube, rest_z: float) -> tuple[float, floa
     return sink, drift.max(), int(high.sum())
 
 
-def jit(fn):
-    """jax.jit without XLA's new CPU fusion emitters (envs/panda.py says why)."""
-    return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
+jit = jax.jit  # (jaxlib 0.10 needed CPU compiler options here)
 
 
 def jax_float(a) -> np.ndarray:
