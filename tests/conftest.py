@@ -2,6 +2,7 @@
 
 import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -13,21 +14,22 @@ def reacher():
     return make_env("reacher")
 
 
+# One persistent XLA cache for every test process of every pytest run of this clone (the
+# xdist workers, train.py subprocesses, the long tier after the default one): identical
+# programs (a resumed run, a sweep row's single-run twin, a fixture both tiers use)
+# compile once. MJX programs take a minute on 2 cores. MJXHER_TEST_CACHE moves it.
+CACHE = Path(
+    os.environ.get("MJXHER_TEST_CACHE", Path(__file__).parents[1] / ".pytest_cache" / "xla")
+)
+
+
 @pytest.fixture(scope="session", autouse=True)
-def compilation_cache(tmp_path_factory):
-    """A persistent XLA cache for the run, shared by the xdist workers: identical programs
-    (a resumed run, a sweep row's single-run twin) compile once. MJX programs take a
-    minute on 2 cores."""
+def compilation_cache():
     import jax
 
-    root = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):  # one cache for all workers of the run
-        root = root.parent
-    cache = root / "xla_cache"
-    cache.mkdir(exist_ok=True)
-    cache = str(cache)
-    os.environ["JAX_COMPILATION_CACHE_DIR"] = cache  # train.py subprocesses: this one, not ~/.cache
-    jax.config.update("jax_compilation_cache_dir", cache)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = str(CACHE)  # subprocesses: this, not ~/.cache
+    jax.config.update("jax_compilation_cache_dir", str(CACHE))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 

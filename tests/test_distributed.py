@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from fresh_process import ROOT
 from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS
 
@@ -60,6 +61,7 @@ def finish(processes) -> list[str]:
     return outputs
 
 
+@pytest.mark.long  # two processes compile the same sweep
 def test_a_sweep_over_two_processes_equals_the_same_sweep_in_one(tmp_path):
     coordinator = f"localhost:{free_port()}"
     processes = [

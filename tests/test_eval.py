@@ -108,6 +108,7 @@ def test_export_without_out_writes_into_the_run_folder(run_dir, sweep_dir):
     assert NumpyPolicy.load(sweep_dir / "policy-run1-epoch1.npz").layout["threshold"] == 1.5
 
 
+@pytest.mark.long  # one eval per damage; the fingerprint check itself is test_faults'
 def test_a_damaged_checkpoint_is_never_used(run_dir, tmp_path):
     """The last epoch by default gives way to the newest intact one, saying so; a chosen
     damaged epoch is one error line. Nothing is computed from the damaged weights.
@@ -238,6 +239,7 @@ def test_the_command_line_prints_nothing_but_the_error(run_dir):
     assert line == f"error: --epoch 7: {run_dir} has checkpoints of epochs 1, 2"
 
 
+@pytest.mark.long  # renders through EGL or OSMesa
 def test_video_renders_the_episodes(run_dir, tmp_path):
     """A GIF through MuJoCo's renderer, on a machine without a display and MUJOCO_GL unset:
     train.py picks EGL itself (Mesa's software EGL on a CPU)."""

@@ -81,7 +81,9 @@ def command(*args) -> tuple[int, str, str]:
 # Names and directories.
 
 
-@pytest.mark.parametrize("flag", ["--run-name", "sweep --name"])
+@pytest.mark.parametrize(
+    "flag", ["--run-name", pytest.param("sweep --name", marks=pytest.mark.long)]
+)
 @pytest.mark.parametrize("name", ["../x", "a/b", "..", "."])
 def test_names_that_leave_the_out_dir_are_refused(flag, name, tmp_path):
     out = tmp_path / "out"
@@ -106,6 +108,7 @@ def test_names_no_directory_can_have_are_refused_by_their_flag(flag, name, messa
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.long  # two fresh processes; the other folder checks stay in the default tier
 def test_a_run_and_a_sweep_refuse_each_others_directory(finished, tmp_path):
     (tmp_path / "sw").mkdir()
     (tmp_path / "sw" / "sweep.json").write_text('{"base": {}, "runs": []}')
@@ -121,7 +124,14 @@ def test_a_run_and_a_sweep_refuse_each_others_directory(finished, tmp_path):
     )
 
 
-@pytest.mark.parametrize("content", ["[]", "{}", '"text"', '{"env": "reacher"}'])
+# One fresh process each; the long tier has the other shapes.
+@pytest.mark.parametrize(
+    "content",
+    [
+        "[]",
+        *(pytest.param(c, marks=pytest.mark.long) for c in ("{}", '"text"', '{"env": "reacher"}')),
+    ],
+)
 def test_a_settings_file_that_is_not_mjxhers_is_one_error_line(finished, tmp_path, content):
     copy_of(finished, tmp_path)
     (tmp_path / "copy" / "config.json").write_text(content)

@@ -5,6 +5,7 @@ import json
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from jax.flatten_util import ravel_pytree
 
 from mjxher import TrainConfig
@@ -48,6 +49,7 @@ def test_bfloat16_gradients_are_float32_and_match_float32_in_direction():
     assert cosine > 0.99
 
 
+@pytest.mark.long  # a program of its own; the layers are checked above
 def test_a_bfloat16_run_trains_through_the_whole_trainer(tmp_path):
     config = TrainConfig(
         env="reacher-analytic", hidden_dtype="bfloat16", epochs=1, cycles=2, episodes=4,

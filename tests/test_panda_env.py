@@ -172,6 +172,7 @@ def test_target_height_is_clipped_at_the_table(stepping):
     assert -2e-3 < z < 2e-3, z
 
 
+@pytest.mark.long  # 1,000 closed-form episodes
 def test_scripted_policy_reaches_the_goal():
     """1,000 closed-form episodes. The MJX Panda runs 64 of the same policy in
     test_panda_analytic, which pins the two together step by step and checks its success:
@@ -224,6 +225,7 @@ def test_goal_interface_and_reward(env, env_class, start):
         env_class(control="torque")
 
 
+@pytest.mark.long  # compiles the MJX Panda a second time, in joint control
 def test_joint_control():
     """On the closed form: its joint targets and motors are the MJX env's own code, and
     test_panda_analytic pins its physics to MJX's (an MJX program of this step compiled

@@ -23,6 +23,9 @@ MAX_SATURATED_STEP_M = 0.065
 # moved / commanded for random actions: panda-gym 0.638, ours 0.681 (0.684 and 0.695
 # 3 cm or more above the table, where panda-gym's fingers do not touch its table).
 RATIO_TOLERANCE = 0.06
+# 1,000 closed-form and one MJX episode compiled: the long tier. test_panda_env and
+# test_panda_analytic hold the default tier's motion checks.
+pytestmark = pytest.mark.long
 
 
 @pytest.fixture(scope="module")

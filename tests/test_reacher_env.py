@@ -57,7 +57,9 @@ def test_observations_match_gymnasium_reacher_v5(env_name):
     assert errors["obs"] < 1e-6 and errors["fingertip"] < 1e-7
 
 
-@pytest.mark.parametrize("env_name", ["reacher", "reacher-analytic"])
+@pytest.mark.parametrize(
+    "env_name", [pytest.param("reacher", marks=pytest.mark.long), "reacher-analytic"]
+)  # the MJX Reacher's own float32 episode compiles for a minute; its reset and goals stay
 def test_observations_float32_stay_close(env_name):
     """Training runs in float32: over the 576 episodes the velocities (up to 43 rad/s)
     drift most, by ~2e-4, the fingertip by ~5e-6 m. With MuJoCo's warm-started solver
@@ -203,6 +205,7 @@ def test_one_newton_step_from_the_unconstrained_acceleration_is_exact(limit_stat
     assert worst["mjcf"] < 1e-12 and worst["warm start, 1 iteration"] > 1e-2
 
 
+@pytest.mark.long  # compiles MJX's solver per iteration cap
 def test_mjx_float32_solves_the_limit_as_precisely_as_float32_allows(reacher, limit_states):
     """Where MJX's float32 step lost the reference: at joint1's limit, started from the
     warm start, its first Newton step stops at the minimum along a line through the

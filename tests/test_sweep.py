@@ -149,6 +149,7 @@ def sweep_result(stopped_and_resumed):
     return stopped_and_resumed.sweep, stopped_and_resumed.result
 
 
+@pytest.mark.long  # compiles a single run beside the sweep
 def test_sweep_row_equals_the_single_run_with_its_settings(sweep_result, tmp_path):
     sweep, result = sweep_result
     runs = expand(sweep)

@@ -94,6 +94,7 @@ def options_epoch():
     return trainer, state, new, jax.tree.map(float, metrics)
 
 
+@pytest.mark.long  # a program of its own; test_sac checks the alpha loss
 def test_learned_alpha_moves_through_the_trainer(options_epoch):
     """The fresh policy's entropy is above the default target (-action size), so every
     Adam step lowers log(alpha), each by about the learning rate."""
@@ -142,6 +143,7 @@ def test_normalised_inputs_are_standardised_over_the_rollouts(options_epoch):
     assert standardised(inputs) and not standardised(raw)
 
 
+@pytest.mark.long  # a program of its own; test_her checks insert mode
 def test_insert_mode_without_hindsight_trains_on_the_original_goals():
     """`report --strategy none` (plain SAC, the report's insert mode): no copies are
     stored and none are drawn at sample time either."""
