@@ -14,6 +14,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import jaxlib
 import mujoco
 import numpy as np
 from brax.envs.base import State
@@ -23,7 +24,11 @@ from envs.arm import ArmDynamics, ldl, ldl_solve
 from envs.base import CONTROLS, GoalEnv, layout_slices
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda.xml"
-XLA_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}  # CPU only: see the module doc
+# CPU only, jaxlib 0.10 only (see the module doc): 0.11 has no such option, and its
+# default emitters run these envs fast.
+XLA_CPU_OPTIONS = (
+    {"xla_cpu_use_fusion_emitters": False} if jaxlib.__version__.startswith("0.10.") else {}
+)
 NEUTRAL = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
 # The first parts of every Panda task's observation: (name, width, meaning).
 EE_PARTS = (
@@ -200,14 +205,18 @@ class PandaReach(GoalEnv):
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
-    def _joint_targets(self, qpos: jax.Array, qvel: jax.Array, action: jax.Array) -> jax.Array:
-        """The joint targets that `action` asks for from joint angles `qpos`, speeds `qvel`."""
+    def _joint_targets(
+        self, qpos: jax.Array, qvel: jax.Array, action: jax.Array, start: jax.Array | None = None
+    ) -> jax.Array:
+        """The joint targets that `action` asks for from joint angles `qpos`, speeds `qvel`;
+        `start`: the ee position the action moves from, if not the arm's own."""
         action = jnp.clip(action, -1.0, 1.0)
         if self.control == "ee":
             # panda-gym adds the action to the ee position that PyBullet computed at the
             # start of its last 2 ms step, before it moved the joints: there the joints
             # were at qpos - h qvel (semi-implicit Euler's last position update).
-            start = self._site_pose(qpos - self.mj_model.opt.timestep * qvel)[0]
+            if start is None:
+                start = self._site_pose(qpos - self.mj_model.opt.timestep * qvel)[0]
             target = start + self.ee_step * action
             joints = self._inverse_kinematics(target.at[2].max(0.0), qpos)
         else:

@@ -62,13 +62,16 @@ class PandaReachAnalytic(PandaReach):
         target = self._joint_targets(arm.qpos, arm.qvel, action)
 
         def substep(_, qvc):
-            q, v, _ = qvc
-            dynamics = self.arm.dynamics(q, v)  # once, for the motors and the step
-            ctrl = self._motor_torques(q, v, target, dynamics)
-            return (*self.arm.step(q, v, ctrl, dynamics), ctrl)
+            return self._arm_substep(qvc[0], qvc[1], target)
 
         q, v, ctrl = jax.lax.fori_loop(0, self.n_substeps, substep, (arm.qpos, arm.qvel, arm.ctrl))
         arm = arm.replace(qpos=q, qvel=v, ctrl=ctrl)
         obs = self._observation_of(q, v, arm.goal)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=arm, obs=obs, reward=reward)
+
+    def _arm_substep(self, q: jax.Array, v: jax.Array, target: jax.Array):
+        """One 2 ms step of the arm toward joint targets `target`: (q, v, ctrl) after it."""
+        dynamics = self.arm.dynamics(q, v)  # once, for the motors and the step
+        ctrl = self._motor_torques(q, v, target, dynamics)
+        return (*self.arm.step(q, v, ctrl, dynamics), ctrl)

@@ -1,8 +1,11 @@
-"""PandaPush in MJX: panda-gym 3's PandaPush-v3 task on our Panda MJCF, with contacts.
+"""PandaPush in MJX: panda-gym 3's PandaPush-v3 task, the arm in closed form, the hand and
+the cube in MJX.
 
-The arm and its control are PandaReach's (envs/panda.py): the same ee actions, IK and
-PyBullet-like joint motors. What is new is the cube on the table and MuJoCo's contact
-physics (envs/assets/panda_push.xml says what that changes against PyBullet).
+The arm's motion is panda-reach-analytic's (envs/panda_analytic.py: PandaReach's ee
+actions, IK and PyBullet-like joint motors on panda.xml's arm, 20 steps of 2 ms an env
+step); MJX simulates only the hand, on three slide joints, and the cube, in 5 ms steps:
+each MJX step the hand's motors bring the hand onto where the arm's grasp site is at that
+step's end (envs/assets/panda_push.xml says what this drops).
 """
 
 from __future__ import annotations
@@ -12,14 +15,19 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
-from mujoco.mjx._src import solver as mjx_solver
 
-from envs.panda import EE_PARTS, PandaReach
+from envs.panda import EE_PARTS
+from envs.panda_analytic import PandaReachAnalytic
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda_push.xml"
-N_ARM = 7  # the arm's joints come first in qpos and qvel; the cube's free joint follows
+N_ARM = 7  # the closed-form arm's joints; its angles and speeds are mjx.Data.userdata
+HAND = slice(0, 3)  # the hand's qpos (the grasp site's world position) and qvel come first
+# The lowest the hand's target goes: the grasp site above the fingertips (panda.xml's
+# fingers), where panda-gym's table stops them.
+FINGERTIPS = 0.0072
 # The object's parts of an object task's observation, and its goal's: (name, width, meaning).
 OBJECT_PARTS = (
     ("object_position", 3, "the object's centre in world m"),
@@ -52,7 +60,7 @@ def _rotate(quat: jax.Array, vec: jax.Array) -> jax.Array:
     return vec + w * t + jnp.cross(axis, t)
 
 
-class PandaPush(PandaReach):
+class PandaPush(PandaReachAnalytic):
     """The Panda, gripper blocked closed, must push a 4 cm cube to a goal on the table.
 
     panda-gym 3.0.7 (envs/tasks/push.py, envs/panda_tasks.py PandaPushEnv): the cube
@@ -61,7 +69,8 @@ class PandaPush(PandaReach):
     Observation (21): ee position, ee velocity, object position, object orientation
     (PyBullet's euler angles), object linear velocity, object angular velocity (world
     axes), desired goal. Achieved goal = object position; success and reward at 0.05 m
-    (GoalEnv's). Control "ee" (or "joints") as PandaReach's: 3-D action x 0.05 m.
+    (GoalEnv's). Control "ee" (or "joints") as PandaReach's: 3-D action x 0.05 m, the
+    ee's position the hand's (where the table or the cube stopped it).
     Episodes are 50 steps (panda-gym's TimeLimit) and never end early.
     """
 
@@ -73,16 +82,34 @@ class PandaPush(PandaReach):
     model_path = MODEL_PATH  # the task's scene; a subclass names its own
     reference_task = "PandaPush-v3"
     achieved_part = "object_position"
+    physics_substeps = 8  # MJX steps (of the model's 5 ms) an env step: n_substeps x 2 ms
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
-        # PandaReach builds the arm's model, limits and motor dynamics from panda.xml
-        # (its ArmDynamics needs a contact-free chain); the task model's arm is the same
-        # (tests check it), so the controller drives it unchanged.
+        # PandaReach builds the closed-form arm (and its IK chain) from panda.xml.
         super().__init__(reward_type, threshold, control)
         self.mj_model = mujoco.MjModel.from_xml_path(str(self.model_path))
         self.model = mjx.put_model(self.mj_model)
-        self._chain = self._read_chain(self.mj_model, self.mj_model.site("grasp").id)
-        self._object_qpos = self.mj_model.jnt_qposadr[self.mj_model.joint("object").id]
+        m = self.mj_model
+        self._object_qpos = int(m.jnt_qposadr[m.joint("object").id])
+        self._object_dof = int(m.jnt_dofadr[m.joint("object").id])
+        hand = m.body("ee").id
+        assert list(m.jnt_qposadr[:3]) == [0, 1, 2] and m.nuserdata == 2 * N_ARM
+        # The hand's slides are decoupled (no rotation) and each sees the hand's whole
+        # mass plus its armature: the force that brings it from (x, v) onto x* in one
+        # step h is this mass x ((x* - x) / h - v) / h, plus its weight.
+        self._hand_mass = float(m.body_subtreemass[hand] + m.dof_armature[0])
+        self._hand_weight = -float(m.body_subtreemass[hand]) * m.opt.gravity
+        self._hand_force = jnp.asarray(m.actuator_ctrlrange[:3, 1], jnp.float32)
+        arm_h, h = self.arm.timestep, float(m.opt.timestep)
+        assert np.isclose(self.n_substeps * arm_h, self.physics_substeps * h)
+        # Each MJX step's end, linearly between the arm's 2 ms positions (n_substeps + 1).
+        ends = (np.arange(self.physics_substeps) + 1) * h / arm_h
+        grid = np.arange(self.n_substeps + 1)
+        self._interpolation = np.maximum(0.0, 1.0 - np.abs(ends[:, None] - grid)).astype(np.float32)
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
 
     @property
     def observation_size(self) -> int:
@@ -106,65 +133,94 @@ class PandaPush(PandaReach):
     def reset_to(self, qpos: jax.Array, goal: jax.Array, object_pos: jax.Array = None) -> State:
         """The state at rest with the arm at joint angles `qpos` (7), the cube upright at
         `object_pos` (default: the table's centre) and this goal."""
+        return self._at_rest(*self.start_state(qpos, object_pos), goal)
+
+    def start_state(self, arm_qpos, object_pos=None, *_):
+        """The model's qpos and userdata at rest: the hand at the arm's grasp site at
+        joint angles `arm_qpos` (7), the cube upright at `object_pos`."""
         if object_pos is None:
             object_pos = jnp.array([0.0, 0.0, self.object_size / 2])
         upright = jnp.array([1.0, 0.0, 0.0, 0.0])
-        full = jnp.concatenate([qpos, object_pos, upright]).astype(qpos.dtype)
-        return self._at_rest(full, goal)
+        hand = self._site_pose(arm_qpos)[0]
+        qpos = jnp.concatenate([hand, object_pos, upright]).astype(arm_qpos.dtype)
+        return qpos, jnp.concatenate([arm_qpos, jnp.zeros_like(arm_qpos)])
+
+    def _at_rest(self, qpos: jax.Array, userdata: jax.Array, goal: jax.Array) -> State:
+        data = mjx.make_data(self.model).replace(
+            qpos=qpos,
+            qvel=jnp.zeros(self.mj_model.nv, qpos.dtype),
+            userdata=userdata.astype(qpos.dtype),
+            mocap_pos=self._mocap_positions(qpos, goal),
+        )
+        data = mjx.forward(self.model, data)
+        obs = self._observation(data)
+        zero = jnp.zeros((), jnp.float32)
+        return State(data, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state
-        target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action)
+        userdata, targets = self._plan(data.qpos, data.qvel, data.userdata, action)
 
-        def substep(_, d):
-            return self._physics_step(d, lambda d: self._arm_torques(d, target))
+        def substep(j, d):
+            return mjx.step(self.model, self._inputs(d, jax.tree.map(lambda x: x[j], targets)))
 
-        data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
+        data = jax.lax.fori_loop(0, self.physics_substeps, substep, data.replace(userdata=userdata))
         obs = self._observation(data)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
-    def _physics_step(self, data: mjx.Data, control) -> mjx.Data:
-        """mjx.step (implicitfast, no sensors), its inputs set by `control(data) -> data`
-        between MJX's velocity and actuation stages: there MJX has computed the mass
-        matrix and bias forces at this state, which the motors need too."""
-        m = self.model
-        data = control(mjx.fwd_velocity(m, mjx.fwd_position(m, data)))
-        data = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, data))
-        return mjx.implicit(m, mjx_solver.solve(m, data))
+    def _plan(self, qpos, qvel, userdata, action):
+        """The arm's env step in closed form: its new state (userdata) and the hand's
+        target at each MJX step's end `[physics_substeps, 3]` (a subclass adds its own)."""
+        arm_q, arm_v = userdata[:N_ARM], userdata[N_ARM:]
+        # panda-gym moves from the ee position of 2 ms before: the hand's, where the
+        # table or the cube may have stopped it.
+        start = qpos[HAND] - self.arm.timestep * qvel[HAND]
+        target = self._joint_targets(arm_q, arm_v, action[:3], start)
+        return self._arm_motion(arm_q, arm_v, target)
 
-    def _arm_torques(self, data: mjx.Data, target: jax.Array) -> mjx.Data:
-        """`data` with ctrl the motors' torques toward `target`, from the arm's block of
-        MJX's mass matrix and bias forces: the motors see the arm alone (the cube is a
-        tree of its own, so the block is the arm's M and c + g, as ArmDynamics.dynamics
-        computes them); the cube's push on the fingers acts through the contact solver."""
-        qpos, qvel, dynamics = self._arm_state(data)
-        return data.replace(ctrl=self._motor_torques(qpos, qvel, target, dynamics))
+    def _arm_motion(self, arm_q, arm_v, target):
+        """The arm's n_substeps 2 ms steps toward joint targets: its new userdata, and
+        its grasp site at each MJX step's end, kept above the table (the hand's targets)."""
 
-    def _arm_state(self, data: mjx.Data):
-        """The arm's joint angles, speeds, and (M, bias) from MJX, as motor_torques takes
-        them (nested lists of scalars)."""
-        matrix = data._impl.M[:N_ARM, :N_ARM]
-        bias = data.qfrc_bias[:N_ARM]
-        dynamics = ([[matrix[i, j] for j in range(N_ARM)] for i in range(N_ARM)],
-                    [bias[i] for i in range(N_ARM)])  # fmt: skip
-        return data.qpos[:N_ARM], data.qvel[:N_ARM], dynamics
+        def substep(qv, _):
+            q, v, _ = self._arm_substep(*qv, target)
+            return (q, v), q
+
+        (q, v), path = jax.lax.scan(substep, (arm_q, arm_v), None, self.n_substeps)
+        sites = jax.vmap(lambda x: self._site_pose(x)[0])(jnp.concatenate([arm_q[None], path]))
+        hand = jnp.matmul(self._interpolation, sites, precision=jax.lax.Precision.HIGHEST)
+        hand = hand.at[:, 2].max(FINGERTIPS)
+        return jnp.concatenate([q, v]), hand
+
+    def _inputs(self, data: mjx.Data, target) -> mjx.Data:
+        """One MJX step's inputs toward its target: the hand's motor forces."""
+        return data.replace(ctrl=self._hand_forces(data.qpos, data.qvel, target))
+
+    def _hand_forces(self, qpos, qvel, target) -> jax.Array:
+        """The hand's motor forces (3) that bring it onto `target` at this step's end."""
+        h = self.mj_model.opt.timestep
+        force = self._hand_mass * ((target - qpos[HAND]) / h - qvel[HAND]) / h
+        force = force + self._hand_weight.astype(qpos.dtype)
+        return jnp.clip(force, -self._hand_force, self._hand_force)
 
     def _observation(self, data: mjx.Data) -> jax.Array:
         return self._observation_of(data.qpos, data.qvel, data.mocap_pos[0])
 
     def _observation_of(self, qpos: jax.Array, qvel: jax.Array, goal: jax.Array) -> jax.Array:
-        """The 21 observation entries from a state's qpos (14), qvel (13) and goal."""
-        arm = super()._observation_of(qpos[:N_ARM], qvel[:N_ARM], goal)[:6]
-        start = self._object_qpos
+        """The 21 observation entries from a state's qpos (10), qvel (9) and goal."""
+        return jnp.concatenate([qpos[HAND], qvel[HAND], *self._object_parts(qpos, qvel), goal])
+
+    def _object_parts(self, qpos: jax.Array, qvel: jax.Array) -> tuple[jax.Array, ...]:
+        """The object's position, euler angles, linear and angular velocity (world)."""
+        start, dof = self._object_qpos, self._object_dof
         pos, quat = qpos[start : start + 3], qpos[start + 3 : start + 7]
         # MuJoCo's free joint: linear velocity in world axes, angular in the body's.
-        vel, spin = qvel[N_ARM : N_ARM + 3], qvel[N_ARM + 3 : N_ARM + 6]
-        rotation = euler_from_quaternion(quat)
-        return jnp.concatenate([arm, pos, rotation, vel, _rotate(quat, spin), goal])
+        vel, spin = qvel[dof : dof + 3], qvel[dof + 3 : dof + 6]
+        return pos, euler_from_quaternion(quat), vel, _rotate(quat, spin)
 
     def ee_position(self, state: State) -> jax.Array:
-        return self.forward_kinematics(state.pipeline_state.qpos[..., :N_ARM])
+        return state.pipeline_state.qpos[..., HAND]
 
     def object_position(self, obs: jax.Array) -> jax.Array:
         return obs[..., 6:9]
@@ -180,3 +236,7 @@ class PandaPush(PandaReach):
 
     def observation_parts(self) -> tuple[tuple[str, int, str], ...]:
         return (*EE_PARTS, *OBJECT_PARTS, OBJECT_GOAL_PART)
+
+    def observation_layout(self, steps: int) -> dict:
+        layout = super().observation_layout(steps)
+        return {**layout, "substeps": self.physics_substeps}
