@@ -2,9 +2,9 @@
 
 PandaPush's task (envs/panda_push.py) with the gripper free: two prismatic fingers, a
 4-D action (the last entry opens or closes them) and goals up to 0.2 m above the
-table. The arm and its control are PandaReach's (the motors' mass matrix the arm's
-block of this model's, with the fingers where they are); the fingers get motors like
-PyBullet's position control (`_finger_forces`).
+table. The arm and the hand are PandaPush's (the arm in closed form, the hand in MJX
+on its grasp site); the fingers get motors like PyBullet's position control
+(`_finger_forces`).
 """
 
 from __future__ import annotations
@@ -15,18 +15,11 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
-from envs.panda import EE_PARTS, PandaReach
-from envs.panda_push import (
-    N_ARM,
-    OBJECT_GOAL_PART,
-    OBJECT_PARTS,
-    PandaPush,
-    _rotate,
-    euler_from_quaternion,
-)
+from envs.panda import EE_PARTS
+from envs.panda_push import HAND, OBJECT_GOAL_PART, OBJECT_PARTS, PandaPush
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda_pick_and_place.xml"
-FINGERS = slice(N_ARM, N_ARM + 2)  # the fingers' qpos and qvel follow the arm's
+FINGERS = slice(3, 5)  # the fingers' qpos and qvel follow the hand's
 
 
 class PandaPickAndPlace(PandaPush):
@@ -56,13 +49,10 @@ class PandaPickAndPlace(PandaPush):
     reference_task = "PandaPickAndPlace-v3"
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
-        # PandaReach's arm control, as in PandaPush: the motors see the arm alone, its
-        # block of MJX's mass matrix and bias forces (the fingers where they are).
         super().__init__(reward_type, threshold, control)
         m = self.mj_model
-        self._object_dof = m.jnt_dofadr[m.joint("object").id]
         fingers = [m.joint(name).id for name in ("finger1", "finger2")]
-        assert list(m.jnt_qposadr[fingers]) == list(range(N_ARM, N_ARM + 2))
+        assert list(m.jnt_qposadr[fingers]) == list(range(FINGERS.start, FINGERS.stop))
         self._finger_low = jnp.asarray(m.jnt_range[fingers, 0], jnp.float32)
         self._finger_high = jnp.asarray(m.jnt_range[fingers, 1], jnp.float32)
         # A finger's own mass: its diagonal of the mass matrix (a slide's, no armature).
@@ -94,45 +84,30 @@ class PandaPickAndPlace(PandaPush):
         )
         return goal, jnp.append(xy, self.object_size / 2)
 
-    def reset_to(
-        self,
-        qpos: jax.Array,
-        goal: jax.Array,
-        object_pos: jax.Array | None = None,
-        fingers: jax.Array | None = None,
-    ) -> State:
-        """The state at rest with the arm at joint angles `qpos` (7), the fingers at
-        `fingers` (2, default closed), the cube upright at `object_pos` (default: the
-        table's centre) and this goal."""
-        if object_pos is None:
-            object_pos = jnp.array([0.0, 0.0, self.object_size / 2])
-        if fingers is None:
-            fingers = jnp.zeros(2)
-        upright = jnp.array([1.0, 0.0, 0.0, 0.0])
-        full = jnp.concatenate([qpos, fingers, object_pos, upright]).astype(qpos.dtype)
-        return self._at_rest(full, goal)
+    def reset_to(self, qpos, goal, object_pos=None, fingers=None) -> State:
+        """PandaPush's, the fingers at `fingers` (2, default closed)."""
+        return self._at_rest(*self.start_state(qpos, object_pos, fingers), goal)
 
-    def step(self, state: State, action: jax.Array) -> State:
-        data = state.pipeline_state
+    def start_state(self, arm_qpos, object_pos=None, fingers=None):
+        """PandaPush's, the fingers at `fingers` (2, default closed)."""
+        qpos, userdata = super().start_state(arm_qpos, object_pos)
+        fingers = jnp.zeros(2, qpos.dtype) if fingers is None else fingers.astype(qpos.dtype)
+        return jnp.concatenate([qpos[HAND], fingers, qpos[HAND.stop :]]), userdata
+
+    def _plan(self, qpos, qvel, userdata, action):
+        """PandaPush's, and the fingers' targets (each MJX step the same)."""
         action = jnp.clip(action, -1.0, 1.0)
-        arm_target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action[:-1])
-        finger_target = self._finger_targets(data.qpos[FINGERS], action[-1])
+        userdata, hand = super()._plan(qpos, qvel, userdata, action)
+        fingers = self._finger_targets(qpos[FINGERS], action[-1])
+        return userdata, (hand, jnp.broadcast_to(fingers, (len(hand), 2)))
 
-        def control(d):
-            # the arm's motors from the arm's block of MJX's M and bias: the fingers at
-            # their width, welded for this step (PandaPush._arm_torques)
-            qpos, qvel, dynamics = self._arm_state(d)
-            arm = self._motor_torques(qpos, qvel, arm_target, dynamics)
-            fingers = self._finger_forces(d.qpos[FINGERS], d.qvel[FINGERS], finger_target)
-            return d.replace(ctrl=jnp.concatenate([arm, fingers]))
-
-        def substep(_, d):
-            return self._physics_step(d, control)
-
-        data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
-        obs = self._observation(data)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
-        return state.replace(pipeline_state=data, obs=obs, reward=reward)
+    def _inputs(self, data, target):
+        hand, fingers = target
+        ctrl = jnp.concatenate([
+            self._hand_forces(data.qpos, data.qvel, hand),
+            self._finger_forces(data.qpos[FINGERS], data.qvel[FINGERS], fingers),
+        ])  # fmt: skip
+        return data.replace(ctrl=ctrl)
 
     def _finger_targets(self, fingers: jax.Array, action: jax.Array) -> jax.Array:
         """Each finger's target (2): half of the current width + 0.2 m x action
@@ -141,10 +116,11 @@ class PandaPickAndPlace(PandaPush):
         return jnp.full(2, 0.5 * (width + self.finger_step * action), fingers.dtype)
 
     def _finger_forces(self, fingers, speeds, target) -> jax.Array:
-        """The fingers' motor forces (ctrl, 2) for one 2 ms step toward their targets.
+        """The fingers' motor forces (ctrl, 2) for one MJX step toward their targets.
 
         PyBullet's position-control motor of each finger on its own: the velocity
-        constraint `position_gain (target - q) / h`, its impulse at most 170 N x h,
+        constraint `position_gain (target - q) / h` of its 2 ms step h (held over the
+        MJX step H), its impulse at most 170 N x H,
         through the finger's own mass (PyBullet solves all 9 motors with the contacts
         in one problem; here the hand is taken as fixed and gravity along the finger's
         axis is left out, both small beside 170 N). The range 0-0.04 m acts as Bullet's
@@ -152,22 +128,17 @@ class PandaPickAndPlace(PandaPush):
         so a finger pressed closed or open rests there, with no limit constraint.
         """
         h = self.mj_model.opt.timestep
-        wanted = self.position_gain * (target - fingers) / h
+        wanted = self.position_gain * (target - fingers) / self.arm.timestep
         low, high = self._finger_low - fingers, self._finger_high - fingers
         wanted = jnp.clip(wanted, low / h, high / h)
         force = self._finger_mass * (wanted - speeds) / h
         return jnp.clip(force, -self.finger_force, self.finger_force)
 
     def _observation_of(self, qpos: jax.Array, qvel: jax.Array, goal: jax.Array) -> jax.Array:
-        """The 22 observation entries from a state's qpos (16), qvel (15) and goal."""
-        arm = PandaReach._observation_of(self, qpos[:N_ARM], qvel[:N_ARM], goal)[:6]
-        width = qpos[N_ARM : N_ARM + 1] + qpos[N_ARM + 1 : N_ARM + 2]
-        start, dof = self._object_qpos, self._object_dof
-        pos, quat = qpos[start : start + 3], qpos[start + 3 : start + 7]
-        # MuJoCo's free joint: linear velocity in world axes, angular in the body's.
-        vel, spin = qvel[dof : dof + 3], qvel[dof + 3 : dof + 6]
-        rotation = euler_from_quaternion(quat)
-        return jnp.concatenate([arm, width, pos, rotation, vel, _rotate(quat, spin), goal])
+        """The 22 observation entries from a state's qpos (12), qvel (11) and goal."""
+        width = qpos[FINGERS.start : FINGERS.start + 1] + qpos[FINGERS.stop - 1 : FINGERS.stop]
+        parts = self._object_parts(qpos, qvel)
+        return jnp.concatenate([qpos[HAND], qvel[HAND], width, *parts, goal])
 
     def finger_width(self, obs: jax.Array) -> jax.Array:
         return obs[..., 6]

@@ -135,7 +135,7 @@ class PandaPush(PandaReachAnalytic):
         `object_pos` (default: the table's centre) and this goal."""
         return self._at_rest(*self.start_state(qpos, object_pos), goal)
 
-    def start_state(self, arm_qpos, object_pos=None, *_):
+    def start_state(self, arm_qpos, object_pos=None):
         """The model's qpos and userdata at rest: the hand at the arm's grasp site at
         joint angles `arm_qpos` (7), the cube upright at `object_pos`."""
         if object_pos is None:
@@ -176,7 +176,8 @@ class PandaPush(PandaReachAnalytic):
         # panda-gym moves from the ee position of 2 ms before: the hand's, where the
         # table or the cube may have stopped it.
         start = qpos[HAND] - self.arm.timestep * qvel[HAND]
-        target = self._joint_targets(arm_q, arm_v, action[:3], start)
+        arm_action = action[: 3 if self.control == "ee" else N_ARM]
+        target = self._joint_targets(arm_q, arm_v, arm_action, start)
         return self._arm_motion(arm_q, arm_v, target)
 
     def _arm_motion(self, arm_q, arm_v, target):

@@ -11,9 +11,8 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import State
 
-from envs.panda_push import N_ARM, PandaPush, _rotate
+from envs.panda_push import PandaPush, _rotate
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda_slide.xml"
 # slide.py create_table(length=1.4, width=0.7, height=0.4, x_offset=-0.1): its top.
@@ -58,22 +57,13 @@ class PandaSlide(PandaPush):
         """The goal's marker, and the plane under the puck (see `_table_top`)."""
         return jnp.stack([goal.astype(qpos.dtype), self._table_top(qpos)])
 
-    def step(self, state: State, action: jax.Array) -> State:
-        data = state.pipeline_state
-        target = self._joint_targets(data.qpos[:N_ARM], data.qvel[:N_ARM], action)
-
-        def substep(_, d):
-            # the table plane moves before the collision stage sees it
-            d = d.replace(
-                xfrc_applied=self._damping(d.qpos, d.qvel),
-                mocap_pos=d.mocap_pos.at[1].set(self._table_top(d.qpos)),
-            )
-            return self._physics_step(d, lambda d: self._arm_torques(d, target))
-
-        data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
-        obs = self._observation(data)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
-        return state.replace(pipeline_state=data, obs=obs, reward=reward)
+    def _inputs(self, data, target):
+        # the table plane moves before the collision stage sees it
+        data = data.replace(
+            xfrc_applied=self._damping(data.qpos, data.qvel),
+            mocap_pos=data.mocap_pos.at[1].set(self._table_top(data.qpos)),
+        )
+        return super()._inputs(data, target)
 
     def _table_top(self, qpos: jax.Array) -> jax.Array:
         """Where the puck's table plane lies (3): z = 0 while the puck's centre is over
@@ -93,7 +83,8 @@ class PandaSlide(PandaPush):
         force, then torque): MuJoCo has no speed-dependent damping of its own."""
         start = self._object_qpos
         quat = qpos[start + 3 : start + 7]
-        vel, spin = qvel[N_ARM : N_ARM + 3], qvel[N_ARM + 3 : N_ARM + 6]  # spin: body axes
+        dof = self._object_dof
+        vel, spin = qvel[dof : dof + 3], qvel[dof + 3 : dof + 6]  # spin: body axes
         speed, rate = jnp.linalg.norm(vel), jnp.linalg.norm(spin)
         force = -(DAMPING_K1 + DAMPING_K2 * speed) * self._object_mass * vel
         torque = _rotate(quat, -(DAMPING_K1 + DAMPING_K2 * rate) * self._object_inertia * spin)

@@ -8,8 +8,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.panda import XLA_CPU_OPTIONS
-from envs.panda_push import N_ARM
+from envs.panda import NEUTRAL, XLA_CPU_OPTIONS
 
 
 def resting_cube_motion(obs0, obs, ee, cube, rest_z: float) -> tuple[float, float, int]:
@@ -24,7 +23,7 @@ def resting_cube_motion(obs0, obs, ee, cube, rest_z: float) -> tuple[float, floa
 
 
 def jit(fn):
-    """jax.jit without XLA's new CPU fusion emitters (envs/panda.py says why)."""
+    """jax.jit without jaxlib 0.10's new CPU fusion emitters (envs/panda.py says why)."""
     return jax.jit(fn, compiler_options=XLA_CPU_OPTIONS if jax.default_backend() == "cpu" else None)
 
 
@@ -54,63 +53,75 @@ def scripted_rollout(env, policy, keys, timed=False) -> tuple[np.ndarray, ...]:
     return tuple(np.asarray(x) for x in jit(rollout)(keys))
 
 
+def start_of(env, object_pos, fingers=None) -> np.ndarray:
+    """A reset's state as one vector: the model's qpos, then its userdata (the arm's joint
+    angles and speeds), the arm at its neutral pose and the object at `object_pos`."""
+    extra = () if fingers is None else (jnp.asarray(fingers),)
+    qpos, userdata = jit(env.start_state)(jnp.asarray(NEUTRAL), jnp.asarray(object_pos), *extra)
+    return np.concatenate([qpos, userdata]).astype(np.float64)
+
+
 class CSim:
     """An episode's physics in C MuJoCo (float64) on the env's MjModel, the control
-    computed by the env's own JAX functions in JAX's precision: an action sets the
-    arm's joint targets, each 2 ms step's ctrl is the motors' torques toward them. A
-    task's subclass changes `targets` and `set_inputs` where its control differs."""
+    computed by the env's own JAX functions in JAX's precision: an action's plan (the
+    closed-form arm's env step and the hand's targets, `env._plan`) once per env step,
+    each MuJoCo step's inputs (`env._inputs`: the motors' forces, a task's applied forces
+    and mocaps) from C's state before it."""
 
     def __init__(self, env):
         self.env, self.m = env, env.mj_model
         self.d = mujoco.MjData(self.m)
         self._observe = jit(env._observation_of)
-        self._joint_targets, self._torques = jit(env._joint_targets), jit(env._motor_torques)
+        self._plan = jit(env._plan)
+        self._mocap = jit(env._mocap_positions)
 
-    def reset(self, qpos: np.ndarray, goal: np.ndarray):
-        """At rest at `qpos`, the goal's mocap at `goal`."""
-        self.d = mujoco.MjData(self.m)
-        self.d.qpos[:], self.d.mocap_pos[0] = qpos, goal
-        self.place_scene()
-        mujoco.mj_forward(self.m, self.d)
+        def inputs(qpos, qvel, mocap, target):
+            data = mjx.make_data(env.model).replace(qpos=qpos, qvel=qvel, mocap_pos=mocap)
+            data = env._inputs(data, target)
+            return data.ctrl, data.xfrc_applied, data.mocap_pos
 
-    def place_scene(self):
-        """What else the env sets at a reset, before the forward pass (none here)."""
+        self._inputs = jit(inputs)
+
+    def reset(self, start: np.ndarray, goal: np.ndarray):
+        """At rest at `start` (qpos, then userdata: `start_of`), the goal's mocap at `goal`
+        and the others where the env's reset puts them."""
+        m, x = self.m, jax_float
+        self.d = mujoco.MjData(m)
+        self.d.qpos[:], self.d.userdata[:] = start[: m.nq], start[m.nq :]
+        self.d.mocap_pos[:] = np.asarray(self._mocap(x(self.d.qpos), x(goal)))
+        mujoco.mj_forward(m, self.d)
 
     def obs(self) -> np.ndarray:
         d, x = self.d, jax_float
         return np.asarray(self._observe(x(d.qpos), x(d.qvel), x(d.mocap_pos[0])))
 
-    def targets(self, action):
-        """The step's targets for `action`: the arm's joint targets."""
-        d, x = self.d, jax_float
-        return self._joint_targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action))
-
-    def set_inputs(self, targets):
-        """One 2 ms step's inputs toward `targets`: the motors' torques."""
-        d, x = self.d, jax_float
-        d.ctrl[:] = self._torques(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), targets)
-
     def step(self, action, record=None):
-        """One env step (n_substeps 2 ms steps); `record`: a dict of lists that gets each
-        2 ms step's state of those mjData fields (the inputs set) before its step."""
-        targets = self.targets(action)
-        for _ in range(self.env.n_substeps):
-            self.set_inputs(targets)
+        """One env step (physics_substeps MuJoCo steps); `record`: a dict of lists that
+        gets each MuJoCo step's state of those mjData fields (the inputs set) before it."""
+        d, x = self.d, jax_float
+        userdata, targets = self._plan(x(d.qpos), x(d.qvel), x(d.userdata), x(action))
+        d.userdata[:] = userdata
+        leaves, tree = jax.tree.flatten(targets)
+        leaves = [np.asarray(leaf) for leaf in leaves]
+        for j in range(self.env.physics_substeps):
+            target = jax.tree.unflatten(tree, [leaf[j] for leaf in leaves])
+            ctrl, applied, mocap = self._inputs(x(d.qpos), x(d.qvel), x(d.mocap_pos), target)
+            d.ctrl[:], d.xfrc_applied[:], d.mocap_pos[:] = ctrl, applied, mocap
             if record is not None:
                 for name, values in record.items():
-                    values.append(getattr(self.d, name).copy())
+                    values.append(getattr(d, name).copy())
             self.substep()
 
     def substep(self):
-        """One 2 ms step of C MuJoCo (a subclass may read the solver's statistics after it)."""
+        """One MuJoCo step in C (a subclass may read the solver's statistics after it)."""
         mujoco.mj_step(self.m, self.d)
 
 
-def run_c_episode(sim: CSim, qpos: np.ndarray, goal: np.ndarray, act, fields=()):
-    """An episode from rest at `qpos` in `sim`, `act(obs, t)` giving step `t`'s action:
-    observations `[T + 1, obs]`, actions `[T, act]`, and every 2 ms step's state of
-    these mjData `fields` before its step `[T x substeps, ...]`."""
-    sim.reset(qpos, goal)
+def run_c_episode(sim: CSim, start: np.ndarray, goal: np.ndarray, act, fields=()):
+    """An episode from rest at `start` (`start_of`) in `sim`, `act(obs, t)` giving step
+    `t`'s action: observations `[T + 1, obs]`, actions `[T, act]`, and every MuJoCo
+    step's state of these mjData `fields` before its step `[T x substeps, ...]`."""
+    sim.reset(start, goal)
     states = {name: [] for name in fields}
     out, taken = [sim.obs()], []
     for t in range(sim.env.episode_length):
@@ -173,15 +184,15 @@ def one_step_qpos_errors(env, states: dict, fields, goal=None) -> np.ndarray:
 
 
 # An env step's state as MJX's env.step reads it: it recomputes ctrl (and slide's applied
-# forces and table plane) in each 2 ms step from these.
-ENV_STEP_FIELDS = ("qpos", "qvel", "qacc_warmstart", "mocap_pos")
+# forces and table plane) in each MuJoCo step from these; userdata is the arm's state.
+ENV_STEP_FIELDS = ("qpos", "qvel", "qacc_warmstart", "mocap_pos", "userdata")
 
 
-def c_env_steps(sim: CSim, qpos: np.ndarray, goal: np.ndarray, act) -> tuple[dict, np.ndarray]:
-    """An episode from rest at `qpos` in `sim`, `act(obs, t)` giving step `t`'s action:
+def c_env_steps(sim: CSim, start: np.ndarray, goal: np.ndarray, act) -> tuple[dict, np.ndarray]:
+    """An episode from rest at `start` in `sim`, `act(obs, t)` giving step `t`'s action:
     the state (ENV_STEP_FIELDS) at each env step's start and at the episode's end, `[T +
     1, ...]` each, with the observations `obs` `[T + 1, obs]`; the actions `[T, act]`."""
-    sim.reset(qpos, goal)
+    sim.reset(start, goal)
     states = {name: [] for name in (*ENV_STEP_FIELDS, "obs")}
     taken = []
     for t in range(sim.env.episode_length + 1):
@@ -195,20 +206,20 @@ def c_env_steps(sim: CSim, qpos: np.ndarray, goal: np.ndarray, act) -> tuple[dic
 
 
 class MjxEnvSteps:
-    """The env's own step (`env.step`, n_substeps 2 ms steps with its control) in MJX from
+    """The env's own step (`env.step`: the arm's plan, then its MJX steps) in MJX from
     states given as ENV_STEP_FIELDS arrays, vmapped, in chunks (`in_chunks`)."""
 
     def __init__(self, env):
         self.env = env
         zero = jnp.zeros(())
 
-        def step(qpos, qvel, warmstart, mocap, action):
+        def step(qpos, qvel, warmstart, mocap, userdata, action):
             data = mjx.make_data(env.model).replace(
-                qpos=qpos, qvel=qvel, qacc_warmstart=warmstart, mocap_pos=mocap
+                qpos=qpos, qvel=qvel, qacc_warmstart=warmstart, mocap_pos=mocap, userdata=userdata
             )
             obs = jnp.zeros(env.observation_size, qpos.dtype)
             out = env.step(State(data, obs, zero, zero, {}, {}), action).pipeline_state
-            return out.qpos, out.qvel, out.qacc_warmstart, out.mocap_pos
+            return out.qpos, out.qvel, out.qacc_warmstart, out.mocap_pos, out.userdata
 
         self._step = jit(jax.vmap(step))
         self._observe = jit(jax.vmap(lambda q, v, m: env._observation_of(q, v, m[0])))

@@ -2,10 +2,10 @@
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 
-from envs.panda_pick_and_place import FINGERS, N_ARM
+from envs.panda_pick_and_place import FINGERS
+from envs.panda_push import HAND
 from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 HOVER = 0.05  # m of the ee above the cube's centre before lowering (fingertips 7 mm below it)
@@ -58,48 +58,14 @@ def scripted_action(obs: jax.Array) -> jax.Array:
     return jnp.concatenate([jnp.clip(move / 0.05, -1.0, 1.0), grip], axis=-1)
 
 
-class PickSim(CSim):
-    """CSim with the fingers: an action's last entry sets their targets, and each 2 ms
-    step's ctrl is the arm's motor torques and the fingers' forces."""
-
-    def __init__(self, env):
-        super().__init__(env)
-        self._finger_targets = jit(env._finger_targets)
-
-        def control(qpos, qvel, matrix, bias, arm, fingers):
-            """One 2 ms step's ctrl: the arm's motor torques (from C's mass matrix and
-            bias forces, the arm's block, as the env takes MJX's) and the fingers' forces."""
-            dynamics = ([[matrix[i, j] for j in range(N_ARM)] for i in range(N_ARM)],
-                        [bias[i] for i in range(N_ARM)])  # fmt: skip
-            torques = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], arm, dynamics)
-            forces = env._finger_forces(qpos[FINGERS], qvel[FINGERS], fingers)
-            return jnp.concatenate([torques, forces])
-
-        self._control = jit(control)
-        self._matrix = np.zeros((self.m.nv, self.m.nv))
-
-    def targets(self, action):
-        d, x = self.d, jax_float
-        arm = self._joint_targets(x(d.qpos[:N_ARM]), x(d.qvel[:N_ARM]), x(action[:-1]))
-        return arm, self._finger_targets(x(d.qpos[FINGERS]), x(action[-1]))
-
-    def set_inputs(self, targets):
-        m, d, x = self.m, self.d, jax_float
-        mujoco.mj_fwdPosition(m, d)  # M and the bias forces at this state, as mj_step's
-        mujoco.mj_fwdVelocity(m, d)
-        mujoco.mj_fullM(m, d, self._matrix)
-        matrix, bias = x(self._matrix[:N_ARM, :N_ARM]), x(d.qfrc_bias[:N_ARM])
-        d.ctrl[:] = self._control(x(d.qpos), x(d.qvel), matrix, bias, *targets)
-
-
 STATE_FIELDS = ("qpos", "qvel", "ctrl", "qacc_warmstart")
 
 
-def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions=None, states=None):
-    """Observations `[T + 1, 22]` and actions `[T, 4]` of an episode from rest at `qpos`
-    (16), the physics stepped by C MuJoCo (float64) on the env's MjModel, the control
+def c_episode(env, start: np.ndarray, goal: np.ndarray, actions=None, states=None):
+    """Observations `[T + 1, 22]` and actions `[T, 4]` of an episode from rest at `start`
+    (`start_of`), the physics stepped by C MuJoCo (float64) on the env's MjModel, the control
     computed by the env's own JAX functions in JAX's precision: these `actions`, or the
-    scripted picker's. `states`: a dict to fill with every 2 ms state (qpos, qvel, ctrl,
+    scripted picker's. `states`: a dict to fill with every MuJoCo step's state (qpos, qvel, ctrl,
     the solver's warm start) before its step."""
     policy = jit(scripted_action)
 
@@ -107,7 +73,7 @@ def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions=None, states=None
         return np.clip(policy(jax_float(obs)) if actions is None else actions[t], -1.0, 1.0)
 
     fields = () if states is None else STATE_FIELDS
-    obs, taken, recorded = run_c_episode(PickSim(env), qpos, goal, act, fields)
+    obs, taken, recorded = run_c_episode(CSim(env), start, goal, act, fields)
     if states is not None:
         states.update(recorded)
     return obs, taken
@@ -115,12 +81,12 @@ def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions=None, states=None
 
 def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
     """From each state, one mj_step (C) and one mjx.step (in JAX's precision): the
-    largest differences after it of the cube's position (m), the arm's joint angles
-    (rad) and the fingers' positions (m), one per state."""
+    largest differences after it of the cube's, the hand's and the fingers' positions
+    (m), one per state."""
     error = one_step_qpos_errors(env, states, STATE_FIELDS, goal)
     start = env._object_qpos
     return {
         "cube": error[:, start : start + 3].max(-1),
-        "arm": error[:, :N_ARM].max(-1),
+        "hand": error[:, HAND].max(-1),
         "fingers": error[:, FINGERS].max(-1),
     }

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.panda_push import N_ARM
+from envs.panda_push import HAND
 from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
 
 BEHIND = 0.045  # m from the cube's centre to the ee's, behind it, before pushing
@@ -74,30 +74,30 @@ def scripted_action(obs: jax.Array) -> jax.Array:
 STATE_FIELDS = ("qpos", "qvel", "ctrl", "qacc_warmstart")
 
 
-def c_scripted_states(env, qpos: np.ndarray, goal: np.ndarray) -> dict:
-    """Every 2 ms state of a scripted episode from rest at `qpos` (14), stepped by C
-    MuJoCo (float64) on the env's MjModel, the control computed by the env's own JAX
-    functions: qpos, qvel, ctrl (the motors' torques for the coming step) and the
-    solver's warm start, `[T x substeps, ...]`."""
+def c_scripted_states(env, start: np.ndarray, goal: np.ndarray) -> dict:
+    """Every MuJoCo step's state of a scripted episode from rest at `start` (`start_of`),
+    stepped by C MuJoCo (float64) on the env's MjModel, the control computed by the
+    env's own JAX functions: qpos, qvel, ctrl (the hand's motor forces for the coming
+    step) and the solver's warm start, `[T x substeps, ...]`."""
     policy = jit(scripted_action)
 
     def act(obs, _):
         return policy(jax_float(obs))
 
-    return run_c_episode(CSim(env), qpos, goal, act, STATE_FIELDS)[2]
+    return run_c_episode(CSim(env), start, goal, act, STATE_FIELDS)[2]
 
 
 def one_step_errors(env, states: dict, goal: np.ndarray) -> dict:
     """From each state, one mj_step (C) and one mjx.step (in JAX's precision): the
-    largest differences of the cube's position (m) and of the arm's joint angles (rad)
-    after it, one per state."""
+    largest differences of the cube's position and of the hand's (m) after it, one per
+    state."""
     error = one_step_qpos_errors(env, states, STATE_FIELDS, goal)
     start = env._object_qpos
-    return {"cube": error[:, start : start + 3].max(-1), "arm": error[:, :N_ARM].max(-1)}
+    return {"cube": error[:, start : start + 3].max(-1), "hand": error[:, HAND].max(-1)}
 
 
-def c_episode(env, qpos: np.ndarray, goal: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """Observations `[T + 1, 21]` of the episode from rest at `qpos` (14) under these
+def c_episode(env, start: np.ndarray, goal: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Observations `[T + 1, 21]` of the episode from rest at `start` under these
     actions `[T, 3]`, the physics stepped by C MuJoCo (float64) on the env's MjModel and
     the control computed by the env's own JAX functions, in JAX's precision."""
-    return run_c_episode(CSim(env), qpos, goal, lambda _, t: actions[t])[0]
+    return run_c_episode(CSim(env), start, goal, lambda _, t: actions[t])[0]

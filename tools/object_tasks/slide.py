@@ -6,9 +6,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.panda_push import N_ARM
+from envs.panda_push import HAND
 from envs.panda_slide import DAMPING_K1, DAMPING_K2
-from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
+from tools.object_tasks.episodes import CSim, jit, one_step_qpos_errors, run_c_episode
 
 FRICTION = 0.02  # puck-table: Bullet's product of the puck's 0.04 and the table's 0.5
 G = 9.81
@@ -149,35 +149,12 @@ def scripted_action(obs: jax.Array, t: jax.Array) -> jax.Array:
     return jnp.clip(move / 0.05, -1.0, 1.0)
 
 
-class SlideSim(CSim):
-    """CSim with the damping and the table plane, each 2 ms step computed by the env's
-    own JAX functions as the motors' torques are."""
-
-    def __init__(self, env):
-        super().__init__(env)
-
-        def inputs(qpos, qvel, target):
-            ctrl = env._motor_torques(qpos[:N_ARM], qvel[:N_ARM], target)
-            return ctrl, env._damping(qpos, qvel), env._table_top(qpos)
-
-        self._inputs = jit(inputs)
-
-    def place_scene(self):
-        """The table plane's mocap, where the env's reset puts it."""
-        self.d.mocap_pos[1] = np.asarray(self.env._table_top(jax_float(self.d.qpos)))
-
-    def set_inputs(self, targets):
-        d = self.d
-        ctrl, applied, table = self._inputs(jax_float(d.qpos), jax_float(d.qvel), targets)
-        d.ctrl[:], d.xfrc_applied[:], d.mocap_pos[1] = ctrl, applied, table
-
-
 STATE_FIELDS = ("qpos", "qvel", "ctrl", "xfrc_applied", "mocap_pos", "qacc_warmstart")
 
 
-def c_scripted_episode(env, qpos: np.ndarray, goal: np.ndarray, record=False):
-    """The scripted striker's episode from rest at `qpos` (14) in C MuJoCo: observations
-    `[T + 1, 21]`, and with `record` every 2 ms step's state `[T x 20, ...]` (for the
+def c_scripted_episode(env, start: np.ndarray, goal: np.ndarray, record=False):
+    """The scripted striker's episode from rest at `start` in C MuJoCo: observations
+    `[T + 1, 21]`, and with `record` every MuJoCo step's state `[T x 8, ...]` (for the
     striker's success in C: benchmarks/slide_scripted.py, about 30 s an episode)."""
     policy = jit(scripted_action)
 
@@ -185,24 +162,24 @@ def c_scripted_episode(env, qpos: np.ndarray, goal: np.ndarray, record=False):
         return np.asarray(policy(jnp.asarray(obs), t))
 
     fields = STATE_FIELDS if record else ()
-    obs, _, states = run_c_episode(SlideSim(env), qpos, goal, act, fields)
+    obs, _, states = run_c_episode(CSim(env), start, goal, act, fields)
     return obs, states if record else None
 
 
 def one_step_errors(env, states: dict) -> dict:
     """From each recorded state, one mj_step (C) and one mjx.step (in JAX's precision):
-    the largest differences of the puck's position (m) and the arm's angles (rad)."""
+    the largest differences of the puck's position and the hand's (m)."""
     error = one_step_qpos_errors(env, states, STATE_FIELDS)
     start = env._object_qpos
-    return {"puck": error[:, start : start + 3].max(-1), "arm": error[:, :N_ARM].max(-1)}
+    return {"puck": error[:, start : start + 3].max(-1), "hand": error[:, HAND].max(-1)}
 
 
-def calibrate_strike(env, qpos, goal, strikes=STRIKE_S, settle=8):
+def calibrate_strike(env, start, goal, strikes=STRIKE_S, settle=8):
     """The puck's speed and travel after one strike of each size (m), struck from where
     the scripted striker stands ready, `settle` steps after it first does, in the
-    episode from `qpos` toward `goal` (the goal far enough that it waits there)."""
-    sim, policy = SlideSim(env), jit(scripted_action)
-    sim.reset(qpos, goal)
+    episode from `start` toward `goal` (the goal far enough that it waits there)."""
+    sim, policy = CSim(env), jit(scripted_action)
+    sim.reset(start, goal)
     waited = 0
     for t in range(env.episode_length):
         obs = sim.obs()
