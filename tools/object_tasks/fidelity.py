@@ -2,14 +2,15 @@
 
 - Teacher-forced steps: along whole C MuJoCo episodes (the scripted policy, the scripted
   policy with noise, random actions), C's state at each env step's start is put into
-  MJX, which takes that one env step (20 2 ms steps, the env's own control); the gap to
-  C's next state is one step's error, never compounded.
+  MJX, which takes that one env step (the closed-form arm's plan, then the env's MuJoCo
+  steps of the hand and object); the gap to C's next state is one step's error, never
+  compounded.
 - Divergence against C's own: MJX's scripted episodes replayed open loop in C (MJX's
   actions), and again from a start perturbed at float32 rounding (qpos x (1 + 1e-7 n),
-  n standard normal). The step at which MJX and C part (ee or object more than
+  n standard normal; the arm's angles too). The step at which MJX and C part (ee or object more than
   PART_M apart) against the step at which C parts from itself; for reference, the step
   at which MJX parts from itself so perturbed, and C from C rounded to float32 at every
-  2 ms step.
+  MuJoCo step.
 
 `python -m tools.object_tasks.fidelity` prints both per task (docs/TASKS.md).
 """
@@ -26,9 +27,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from envs.panda import NEUTRAL
 from envs.panda_pick_and_place import FINGERS, PandaPickAndPlace
-from envs.panda_push import N_ARM, PandaPush
+from envs.panda_push import HAND, PandaPush
 from envs.panda_slide import PandaSlide
 from tools.object_tasks import pick_and_place, push, slide
 from tools.object_tasks.episodes import (
@@ -38,10 +38,11 @@ from tools.object_tasks.episodes import (
     jax_float,
     jit,
     run_c_episode,
+    start_of,
 )
 
 PART_M = 5e-3  # m of ee or object gap at which two runs count as parted
-PERTURBATION = 1e-7  # relative, on qpos: float32's rounding
+PERTURBATION = 1e-7  # relative, on qpos and the arm's angles: float32's rounding
 POLICIES = ("scripted", "noisy", "random")
 NOISE = 0.5  # the noisy policy: the scripted action + U(-NOISE, NOISE), clipped
 
@@ -59,10 +60,9 @@ class Task:
     goal: slice
     fingers: bool = False
 
-    def start_qpos(self, object_pos: np.ndarray) -> np.ndarray:
-        """The model's qpos at a reset with the object at `object_pos`."""
-        fingers = [0.0, 0.0] if self.fingers else []
-        return np.concatenate([NEUTRAL, fingers, object_pos, [1.0, 0.0, 0.0, 0.0]])
+    def start(self, env, object_pos: np.ndarray) -> np.ndarray:
+        """The state (`start_of`) at a reset with the object at `object_pos`."""
+        return start_of(env, object_pos)
 
     def sample(self, env, key) -> tuple[np.ndarray, np.ndarray]:
         """A reset's goal (3) and object position (3), as the env draws them."""
@@ -96,11 +96,11 @@ def quaternion_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def qpos_gaps(task: Task, env, mjx_qpos: np.ndarray, c_qpos: np.ndarray) -> dict:
-    """|MJX - C| per state: the arm's joints (rad, the largest), the fingers' (m), the
-    object's position (m, the largest coordinate) and orientation (rad)."""
+    """|MJX - C| per state: the hand's position (m, the largest coordinate), the fingers'
+    (m), the object's position (m, the largest coordinate) and orientation (rad)."""
     start = env._object_qpos
     gap = np.abs(mjx_qpos - c_qpos)
-    out = {"arm": gap[:, :N_ARM].max(-1)}
+    out = {"hand": gap[:, HAND].max(-1)}
     if task.fingers:
         out["fingers"] = gap[:, FINGERS].max(-1)
     out["object"] = gap[:, start : start + 3].max(-1)
@@ -141,7 +141,7 @@ def teacher_forced(task: Task, env, steps: MjxEnvSteps, episodes: int, seed: int
         for e in range(episodes):
             goal, object_pos = task.sample(env, keys[p * episodes + e])
             act = c_policy(task, kind, seed=1000 * p + e)
-            episode, taken = c_env_steps(sim, task.start_qpos(object_pos), goal, act)
+            episode, taken = c_env_steps(sim, task.start(env, object_pos), goal, act)
             states.append(episode)
             actions.append(taken)
         start = {k: np.concatenate([s[k][:-1] for s in states]) for k in states[0]}
@@ -151,19 +151,23 @@ def teacher_forced(task: Task, env, steps: MjxEnvSteps, episodes: int, seed: int
     return out
 
 
-def mjx_start(env, qpos: np.ndarray, goals: np.ndarray) -> dict:
-    """MJX states at rest at `qpos` `[B, nq]`, the goals' mocaps at `goals` `[B, 3]`."""
+def mjx_start(env, starts: np.ndarray, goals: np.ndarray) -> dict:
+    """MJX states at rest at `starts` `[B, nq + nuserdata]` (`start_of`), the goals'
+    mocaps at `goals` `[B, 3]`."""
+    qpos, userdata = starts[:, : env.mj_model.nq], starts[:, env.mj_model.nq :]
     mocap = jit(jax.vmap(env._mocap_positions))(jax_float(qpos), jax_float(goals))
     zero = np.zeros((len(qpos), env.mj_model.nv))
-    return {"qpos": qpos, "qvel": zero, "qacc_warmstart": zero, "mocap_pos": np.asarray(mocap)}
+    return {"qpos": qpos, "qvel": zero, "qacc_warmstart": zero, "mocap_pos": np.asarray(mocap),
+            "userdata": userdata}  # fmt: skip
 
 
 def mjx_rollout(task: Task, env, steps: MjxEnvSteps, keys) -> tuple[np.ndarray, ...]:
     """The scripted policy's MJX episodes from rest, one env step of the batch at a time:
-    goals `[B, 3]`, start qpos `[B, nq]`, observations `[B, T + 1, obs]`, actions `[B, T, act]`."""
+    goals `[B, 3]`, starts `[B, nq + nuserdata]`, observations `[B, T + 1, obs]`, actions
+    `[B, T, act]`."""
     draws = [task.sample(env, k) for k in keys]
     goals = np.stack([g for g, _ in draws])
-    qpos = np.stack([task.start_qpos(o) for _, o in draws])
+    qpos = np.stack([task.start(env, o) for _, o in draws])
     state, policy = mjx_start(env, qpos, goals), jitted_policy(task.name)
     obs, actions = [steps.observe(state)], []
     for t in range(env.episode_length):
@@ -174,8 +178,8 @@ def mjx_rollout(task: Task, env, steps: MjxEnvSteps, keys) -> tuple[np.ndarray, 
 
 
 def mjx_replay(env, steps: MjxEnvSteps, qpos, goals, actions: np.ndarray) -> np.ndarray:
-    """MJX episodes from rest at `qpos` under `actions` `[B, T, act]`: observations `[B,
-    T + 1, obs]`."""
+    """MJX episodes from rest at `qpos` (starts, `start_of`) under `actions` `[B, T, act]`:
+    observations `[B, T + 1, obs]`."""
     state = mjx_start(env, qpos, goals)
     obs = [steps.observe(state)]
     for t in range(actions.shape[1]):
@@ -196,7 +200,7 @@ def parting_step(task: Task, a: np.ndarray, b: np.ndarray) -> int:
 
 def rounded_to_float32(sim: CSim) -> CSim:
     """A copy of `sim` (its compiled control shared) whose qpos and qvel are rounded to
-    float32 after every 2 ms step: C with the rounding of MJX's float32 state."""
+    float32 after every MuJoCo step: C with the rounding of MJX's float32 state."""
     sim = copy.copy(sim)
     substep = sim.substep  # the copy's own
 
