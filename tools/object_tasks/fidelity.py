@@ -53,7 +53,6 @@ class Task:
 
     name: str
     env_class: type
-    sim_class: type
     policy: object  # policy(obs, t) -> action, batched or not
     ee: slice
     object: slice
@@ -73,15 +72,15 @@ class Task:
 
 TASKS = {
     "push": Task(
-        "push", PandaPush, CSim, lambda obs, t: push.scripted_action(obs),
+        "push", PandaPush, lambda obs, t: push.scripted_action(obs),
         slice(0, 3), slice(6, 9), slice(18, 21),
     ),
     "slide": Task(
-        "slide", PandaSlide, slide.SlideSim, slide.scripted_action,
+        "slide", PandaSlide, slide.scripted_action,
         slice(0, 3), slice(6, 9), slice(18, 21),
     ),
     "pick_and_place": Task(
-        "pick_and_place", PandaPickAndPlace, pick_and_place.PickSim,
+        "pick_and_place", PandaPickAndPlace,
         lambda obs, t: pick_and_place.scripted_action(obs),
         slice(0, 3), slice(7, 10), slice(19, 22), fingers=True,
     ),
@@ -135,7 +134,7 @@ def teacher_forced(task: Task, env, steps: MjxEnvSteps, episodes: int, seed: int
     """Per policy, `episodes` C episodes, each env step retaken by MJX from C's state:
     qpos_gaps of every step `{policy: {part: [episodes x T]}}`."""
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes * len(POLICIES))
-    out, sim = {}, task.sim_class(env)
+    out, sim = {}, CSim(env)
     for p, kind in enumerate(POLICIES):
         states, actions = [], []
         for e in range(episodes):
@@ -223,7 +222,7 @@ def divergence(
     MJX's (`mjx_mjx`) and C rounded to float32 at every 2 ms step against C (`c32_c`)."""
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     goals, qpos, mjx_obs, actions = mjx_rollout(task, env, steps, keys)
-    rng, sim = np.random.default_rng(seed), task.sim_class(env)
+    rng, sim = np.random.default_rng(seed), CSim(env)
     perturbed = qpos * (1.0 + PERTURBATION * rng.standard_normal(qpos.shape))
     out = {key: [] for key in ("mjx_c", "c_c", "moved")}
     if references:
@@ -283,7 +282,7 @@ def main():
                 f"{part} {np.median(v):.1e} / {np.quantile(v, 0.99):.1e} / {v.max():.1e}"
                 for part, v in parts.items()
             )
-            print(f"  {kind} ({len(parts['arm'])} steps): {cells}")
+            print(f"  {kind} ({len(parts['hand'])} steps): {cells}")
         d = divergence(task, env, steps, args.divergence_episodes, references=True)
         labels = (("MJX-C", "mjx_c"), ("C-C perturbed", "c_c"), ("MJX-MJX perturbed", "mjx_mjx"),
                   ("C-C float32", "c32_c"))  # fmt: skip
