@@ -38,6 +38,8 @@ class Args:
     """Numbers of envs stepped in lockstep."""
     steps: int = 50
     """Steps of the scanned rollout (one episode)."""
+    repeats: int = 5
+    """Timed rollouts after the warm-up one (the median is reported)."""
     brax_peer: str | None = None
     """Also time this brax MJX env at the same batch sizes: reacher (ours' peer), or
     ant or humanoid (contacts, the object tasks' peers)."""
@@ -101,10 +103,11 @@ def main(args: Args) -> None:
         envs.insert(0, (f"brax-{args.brax_peer}", brax_env(args.brax_peer)))
     jobs = [(name, env, batch) for name, env in envs for batch in args.batch_sizes]
     columns = ["env", "batch", "ms_per_batched_step", "steps_per_s", "compile_s"]
-    meta = {**provenance(), "steps": args.steps, "compile_threads": args.compile_threads}
+    meta = {**provenance(), "steps": args.steps, "repeats": args.repeats,
+            "compile_threads": args.compile_threads}  # fmt: skip
     rows = []
     for (name, _, batch), (rollout, compile_s) in zip(jobs, compiled(jobs, args), strict=True):
-        seconds = time_compiled(rollout, jax.random.PRNGKey(0))
+        seconds = time_compiled(rollout, jax.random.PRNGKey(0), repeats=args.repeats)
         rows.append({"env": name, "batch": batch, "compile_s": compile_s,
                      "ms_per_batched_step": 1e3 * seconds / args.steps,
                      "steps_per_s": batch * args.steps / seconds})  # fmt: skip

@@ -19,8 +19,8 @@ import jax
 import numpy as np
 
 from benchmarks.common import rollout_tasks
-from envs.panda import NEUTRAL
 from envs.panda_pick_and_place import PandaPickAndPlace
+from tools.object_tasks.episodes import start_of
 from tools.object_tasks.pick_and_place import c_episode, scripted_action
 
 
@@ -28,8 +28,7 @@ def c_mujoco(env, goals, cubes) -> list[float]:
     """Final distances of the scripted picker's episodes in C MuJoCo."""
     out = []
     for goal, cube in zip(goals, cubes, strict=True):
-        qpos = np.concatenate([NEUTRAL, [0.0, 0.0], cube, [1.0, 0.0, 0.0, 0.0]])
-        obs, _ = c_episode(env, qpos, goal)
+        obs, _ = c_episode(env, start_of(env, cube), goal)
         out.append(float(np.linalg.norm(obs[-1, 7:10] - obs[-1, 19:22])))
     return out
 

@@ -118,14 +118,24 @@ case $step in
   object-slide)
     experiments "$(object_job slide)" ;;
   object-envstep)  # the three object tasks' env step at 16, 1,024 and 8,192 envs beside brax's
-    # MJX ant (contacts), one process (its 12 programs compiled at once, then timed; rollouts
-    # of 5 steps: at 8,192 envs a step may take most of a second), and one epoch of the
-    # report's protocol on push (compile included; the log has its time)
-    run envstep-object 200 python benchmarks/env_step.py --env panda-push panda-slide \
+    # MJX ant (contacts), one process (its 12 programs compiled at once, then timed;
+    # rollouts of 5 steps); with OLD_TREE=DIR (the whole-arm model's files, made in the repo
+    # root by `mkdir old && git archive a07c00b | tar -x -C old`, so they travel untracked)
+    # the same rows of the old model, in a process of its own, after; then one epoch of the
+    # push k study (experiments/kstudy_push.toml: 51 runs, compile included, in its log)
+    run envstep-object 300 python benchmarks/env_step.py --env panda-push panda-slide \
       panda-pick-and-place --brax-peer ant --batch-sizes 16 1024 8192 --compile-threads 12 \
       --steps 5 --out "$out/envstep-object"
-    run report-push 200 python train.py report --env panda-push --epochs 1 --no-checkpoint \
-      --out-dir "$out" --run-name report-push ;;
+    if [[ -n ${OLD_TREE:-} ]]; then
+      old=$(cd "$OLD_TREE" && pwd)
+      run envstep-object-old 300 env PYTHONPATH="$old" python "$old/benchmarks/env_step.py" \
+        --env panda-push panda-slide panda-pick-and-place --brax-peer ant \
+        --batch-sizes 16 1024 8192 --compile-threads 12 --steps 5 --out "$out/envstep-object-old"
+    fi
+    rm -rf runs/gpu/kstudy-push-epoch
+    run kstudy-push-epoch 400 python train.py sweep experiments/kstudy_push.toml --epochs 1 \
+      --name kstudy-push-epoch --out-dir runs/gpu --no-checkpoint
+    tar -czf "$out/kstudy-push-epoch.tar.gz" -C runs/gpu --exclude=.lock kstudy-push-epoch ;;
   kstudy-push)  # the k study on push (experiments/kstudy_push.toml): 51 runs, one program
     # of 15 epochs, longer than one 10-minute call: start it in the background on a warm
     # machine (EXPERIMENT_LIMIT=1500 setsid nohup bash benchmarks/reproduce.sh kstudy-push

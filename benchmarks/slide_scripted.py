@@ -15,8 +15,8 @@ import json
 import numpy as np
 
 from benchmarks.common import rollout_tasks
-from envs.panda import NEUTRAL
 from envs.panda_slide import PandaSlide
+from tools.object_tasks.episodes import start_of
 from tools.object_tasks.slide import c_scripted_episode
 
 PUCK, GOAL = slice(6, 9), slice(18, 21)
@@ -33,8 +33,7 @@ def main() -> None:
     goals, pucks = rollout_tasks(env.sample_goal_and_object, args.episodes, args.seed)
     distances = []
     for number, (goal, puck) in enumerate(zip(goals, pucks, strict=True)):
-        qpos = np.concatenate([NEUTRAL, puck, [1.0, 0.0, 0.0, 0.0]])  # arm, free puck
-        obs, _ = c_scripted_episode(env, qpos, goal)
+        obs, _ = c_scripted_episode(env, start_of(env, puck), goal)
         distances.append(float(np.linalg.norm(obs[-1, PUCK] - obs[-1, GOAL])))
         print(f"episode {number + 1}/{args.episodes}: final distance {distances[-1]:.4f} m",
               flush=True)  # fmt: skip

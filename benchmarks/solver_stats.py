@@ -1,5 +1,5 @@
 """C MuJoCo's constraint solver over scripted panda-push episodes (our MJCF, float64):
-Newton iterations per 2 ms step and line-search evaluations per iteration, against the
+Newton iterations per 5 ms step and line-search evaluations per iteration, against the
 MJCF's caps (what MJX, which runs every line-search step under vmap, could cap lower).
 
     python benchmarks/solver_stats.py --episodes 8 [--solver iterations=4,ls_iterations=3]
@@ -12,14 +12,13 @@ import argparse
 import numpy as np
 
 from benchmarks.common import env_with_solver, parse_solver_variant, rollout_tasks
-from envs.panda import NEUTRAL
 from envs.panda_push import PandaPush
-from tools.object_tasks.episodes import CSim, jax_float, jit, run_c_episode
+from tools.object_tasks.episodes import CSim, jax_float, jit, run_c_episode, start_of
 from tools.object_tasks.push import scripted_action
 
 
 def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, ...]:
-    """Newton iterations per 2 ms step, line-search evaluations per iteration, and each
+    """Newton iterations per MuJoCo step, line-search evaluations per iteration, and each
     episode's final cube-goal distance, of the scripted pusher on the push test's tasks
     (PRNGKey(0))."""
     iterations, evaluations, distances = [], [], []
@@ -35,8 +34,8 @@ def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, ...]:
     policy = jit(scripted_action)
     sim = CountingSim(env)
     for goal, cube in zip(*rollout_tasks(env.sample_goal_and_object, episodes), strict=True):
-        qpos = np.concatenate([NEUTRAL, cube, [1.0, 0.0, 0.0, 0.0]])
-        obs, _, _ = run_c_episode(sim, qpos, goal, lambda obs, _: policy(jax_float(obs)))
+        start = start_of(env, cube)
+        obs, _, _ = run_c_episode(sim, start, goal, lambda obs, _: policy(jax_float(obs)))
         distances.append(np.linalg.norm(env.achieved_goal(obs[-1]) - goal))
     return np.array(iterations), np.array(evaluations), np.array(distances)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import mujoco
 from brax.envs.base import State
 
 from envs.panda import EE_PARTS
@@ -57,6 +58,10 @@ class PandaPickAndPlace(PandaPush):
         self._finger_high = jnp.asarray(m.jnt_range[fingers, 1], jnp.float32)
         # A finger's own mass: its diagonal of the mass matrix (a slide's, no armature).
         self._finger_mass = jnp.asarray(m.body_mass[m.jnt_bodyid[fingers]], jnp.float32)
+        data = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, data)
+        # each finger's axis, world y component: -1 and +1 with the hand pointing down
+        self._finger_axis = jnp.asarray(data.xaxis[fingers, 1], jnp.float32)
 
     @property
     def observation_size(self) -> int:
@@ -103,11 +108,13 @@ class PandaPickAndPlace(PandaPush):
 
     def _inputs(self, data, target):
         hand, fingers = target
-        ctrl = jnp.concatenate([
-            self._hand_forces(data.qpos, data.qvel, hand),
-            self._finger_forces(data.qpos[FINGERS], data.qvel[FINGERS], fingers),
-        ])  # fmt: skip
-        return data.replace(ctrl=ctrl)
+        hand = self._hand_forces(data.qpos, data.qvel, hand)
+        fingers = self._finger_forces(data.qpos[FINGERS], data.qvel[FINGERS], fingers)
+        # The fingers slide along world -y and +y on the hand: as its motors accelerate
+        # it along y, each finger needs its mass times that to keep its place on it
+        # (else a finger at the end of its range slides past, with no limit to stop it).
+        carry = self._finger_mass * (hand[1] - self._hand_weight[1]) / self._hand_mass
+        return data.replace(ctrl=jnp.concatenate([hand, fingers + carry * self._finger_axis]))
 
     def _finger_targets(self, fingers: jax.Array, action: jax.Array) -> jax.Array:
         """Each finger's target (2): half of the current width + 0.2 m x action
@@ -122,8 +129,8 @@ class PandaPickAndPlace(PandaPush):
         constraint `position_gain (target - q) / h` of its 2 ms step h (held over the
         MJX step H), its impulse at most 170 N x H,
         through the finger's own mass (PyBullet solves all 9 motors with the contacts
-        in one problem; here the hand is taken as fixed and gravity along the finger's
-        axis is left out, both small beside 170 N). The range 0-0.04 m acts as Bullet's
+        in one problem; here the hand's motion is added by `_inputs`, and gravity along
+        the finger's axis is left out). The range 0-0.04 m acts as Bullet's
         joint limit would on a free finger: the wanted speed stops at the range's end,
         so a finger pressed closed or open rests there, with no limit constraint.
         """

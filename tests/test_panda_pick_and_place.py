@@ -12,11 +12,11 @@ import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
-from reach_arm import assert_arm_is_reach_arm
+from object_hand import assert_hand_is_reach_hand
 
-from envs.panda import NEUTRAL
-from envs.panda_pick_and_place import N_ARM, PandaPickAndPlace
-from tools.object_tasks.episodes import resting_cube_motion, scripted_rollout
+from envs.panda import MODEL_PATH as REACH_MODEL_PATH
+from envs.panda_pick_and_place import FINGERS, PandaPickAndPlace
+from tools.object_tasks.episodes import resting_cube_motion, scripted_rollout, start_of
 from tools.object_tasks.pick_and_place import c_episode, one_step_errors, scripted_action
 
 EPISODES = 64
@@ -42,45 +42,38 @@ def scripted(env):
     return scripted_rollout(env, scripted_action, episode_keys())
 
 
-def start_qpos(obs0):
-    """The model's qpos at a reset with this observation: neutral arm, fingers closed."""
-    return np.concatenate([NEUTRAL, [0.0, 0.0], obs0[OBJECT], [1.0, 0.0, 0.0, 0.0]])
-
-
-def test_model_is_panda_push_arm_with_free_fingers(env):
-    """The arm is panda.xml's; hand and fingers at width 0 are its welded hand (mass,
-    centre of mass, inertia, at the neutral pose); fingers 0-0.04 m with 170 N motors."""
+def test_model_is_the_hand_with_free_fingers(env):
+    """The hand is panda.xml's (mass, centre of mass); hand and fingers at width 0 have
+    its welded hand's inertia (world axes, the hand pointing down); fingers 0-0.04 m with
+    170 N motors."""
     ours = env.mj_model
-    # the links, joints, motors, grasp site, timestep; the hand below, with the fingers
-    reach = assert_arm_is_reach_arm(ours, hand=False, armature=False)
-    np.testing.assert_allclose(reach.body("hand").pos, ours.body("hand").pos)
-    np.testing.assert_allclose(reach.body("hand").quat, ours.body("hand").quat)
+    assert_hand_is_reach_hand(ours)
+    reach = mujoco.MjModel.from_xml_path(str(REACH_MODEL_PATH))
     d_reach, d_ours = mujoco.MjData(reach), mujoco.MjData(ours)
-    d_reach.qpos[:] = NEUTRAL
-    d_ours.qpos[:] = start_qpos(np.zeros(22))
     mujoco.mj_forward(reach, d_reach)
     mujoco.mj_forward(ours, d_ours)
 
-    def world_inertia(m, d, bodies):
-        """Mass, centre of mass, inertia about it (world axes) of these bodies together."""
+    def world_inertia(m, d, bodies, rot):
+        """Mass and inertia about the centre of mass (axes `rot` @ world) of these bodies."""
         mass = sum(m.body_mass[b] for b in bodies)
         com = sum(m.body_mass[b] * d.xipos[b] for b in bodies) / mass
         inertia = np.zeros((3, 3))
         for b in bodies:
-            rot, r = d.ximat[b].reshape(3, 3), d.xipos[b] - com
-            inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T
+            frame, r = rot @ d.ximat[b].reshape(3, 3), rot @ (d.xipos[b] - com)
+            inertia += frame @ np.diag(m.body_inertia[b]) @ frame.T
             inertia += m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
-        return mass, com, inertia
+        return mass, inertia
 
-    hand = [ours.body(n).id for n in ("hand", "left_finger", "right_finger")]
-    expected = world_inertia(reach, d_reach, [reach.body("hand").id])
-    mass, com, inertia = world_inertia(ours, d_ours, hand)
+    hand = [ours.body(n).id for n in ("ee", "left_finger", "right_finger")]
+    # panda.xml's hand in its own frame; ours in the hand's frame (pointing down)
+    reach_hand = reach.body("hand").id
+    expected = world_inertia(reach, d_reach, [reach_hand], d_reach.xmat[reach_hand].reshape(3, 3).T)
+    mass, inertia = world_inertia(ours, d_ours, hand, np.diag([1.0, -1.0, -1.0]))
     # panda.xml rounds the welded hand's centre of mass to 0.1 mm, its inertia to 6 digits
     np.testing.assert_allclose(mass, expected[0], rtol=1e-12)
-    np.testing.assert_allclose(com, expected[1], atol=1e-5)
-    np.testing.assert_allclose(inertia, expected[2], rtol=1e-4, atol=1e-8)
-    np.testing.assert_allclose(ours.jnt_range[N_ARM : N_ARM + 2], [[0.0, 0.04]] * 2)
-    np.testing.assert_allclose(ours.actuator_ctrlrange[N_ARM:], [[-170.0, 170.0]] * 2)
+    np.testing.assert_allclose(inertia, expected[1], rtol=1e-4, atol=1e-8)
+    np.testing.assert_allclose(ours.jnt_range[FINGERS], [[0.0, 0.04]] * 2)
+    np.testing.assert_allclose(ours.actuator_ctrlrange[FINGERS], [[-170.0, 170.0]] * 2)
     assert env.observation_size == 22 and env.action_size == 4
     assert PandaPickAndPlace(control="joints").action_size == 8
 
@@ -172,7 +165,8 @@ def test_scripted_picker_solves_the_task(scripted):
     # the fingers: opened to both range ends, closed on the cube at about its width,
     # never outside 0-0.08 m
     width = obs[:, :, WIDTH]
-    assert width.max() < 0.0805 and width.min() > -5e-4
+    # no limit rows: the motors alone stop each finger at its range, within 3 mm (5 ms steps)
+    assert width.max() < 0.084 and width.min() > -3e-3
     assert np.all(width.max(1) > 0.079)
     lifted = (actions[:, :, 3] < 0) & (obs[:, :, 9] > 0.03)
     print(f"width, cube lifted: {np.quantile(width[lifted], [0, 0.5, 1])}")
@@ -183,10 +177,10 @@ def test_scripted_picker_solves_the_task(scripted):
 @pytest.fixture(scope="module")
 def c_replay(env, scripted):
     """Episode 0's MJX actions replayed with C MuJoCo stepping the physics (float64):
-    its observations and every 2 ms state."""
+    its observations and every 5 ms state."""
     obs0, _, actions = scripted
     states = {}
-    c_obs, _ = c_episode(env, start_qpos(obs0[0]), obs0[0, GOAL], actions[0], states)
+    c_obs, _ = c_episode(env, start_of(env, obs0[0, OBJECT]), obs0[0, GOAL], actions[0], states)
     return c_obs, states
 
 
@@ -206,26 +200,22 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 
 
 def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
-    """From each of the replayed episode's 1,000 states, one 2 ms step: MJX and C
-    (float64), MJX in float32 here and in float64 in a fresh process (x64 on).
-
-    Measured (median, p99, max): float32 cube 3.6e-9, 1.7e-6, 3.9e-5 m, arm max 1.8e-5
-    rad, fingers max 2.5e-5 m; float64 cube 1.9e-9, 3.1e-8, 1.8e-7 m, arm max 1.8e-5
-    rad, fingers max 5.6e-7 m."""
+    """From each of the replayed episode's 400 states, one 5 ms step: MJX and C
+    (float64), MJX in float32 here and in float64 in a fresh process (x64 on)."""
     goal = scripted[0][0, GOAL]
     path = tmp_path / "states.npz"
     np.savez(path, goal=goal, **c_replay[1])
     errors = one_step_errors(env, c_replay[1], goal)
-    cube, arm, fingers = (quantiles(errors[k]) for k in ("cube", "arm", "fingers"))
-    print(f"float32 one step: median / p99 / max: cube {cube} m, arm {arm} rad, "
+    cube, hand, fingers = (quantiles(errors[k]) for k in ("cube", "hand", "fingers"))
+    print(f"float32 one step: median / p99 / max: cube {cube} m, hand {hand} m, "
           f"fingers {fingers} m")  # fmt: skip
     errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
-    print(f"float64 one step: median / p99 / max: cube {errors['cube']} m, arm "
-          f"{errors['arm']} rad, fingers {errors['fingers']} m")  # fmt: skip
+    print(f"float64 one step: median / p99 / max: cube {errors['cube']} m, hand "
+          f"{errors['hand']} m, fingers {errors['fingers']} m")  # fmt: skip
     assert cube[0] < 1e-7 and cube[1] < 1e-5 and cube[2] < 2e-4
-    assert arm[2] < 1e-4 and fingers[2] < 1e-4
-    cube, arm, fingers = errors["cube"], errors["arm"], errors["fingers"]
+    assert hand[2] < 1e-4 and fingers[2] < 1e-4
+    cube, hand, fingers = errors["cube"], errors["hand"], errors["fingers"]
     # not 0 as in panda-push: with the cube in the fingers most of the episode, the
     # solver runs every step and stops at its tolerance by its own path in each
     assert cube[0] < 1e-8 and cube[1] < 1e-6 and cube[2] < 1e-5
-    assert arm[2] < 1e-4 and fingers[2] < 1e-5
+    assert hand[2] < 1e-4 and fingers[2] < 1e-5

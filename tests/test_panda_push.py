@@ -12,12 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from fresh_process import run_script
-from mujoco import mjx
-from reach_arm import assert_arm_is_reach_arm
+from object_hand import assert_hand_is_reach_hand
 
-from envs.panda import NEUTRAL
-from envs.panda_push import PandaPush, euler_from_quaternion
-from tools.object_tasks.episodes import jit, resting_cube_motion, scripted_rollout
+from envs.panda_push import FINGERTIPS, PandaPush, euler_from_quaternion
+from tools.object_tasks.episodes import jit, resting_cube_motion, scripted_rollout, start_of
 from tools.object_tasks.push import c_scripted_states, one_step_errors, scripted_action
 
 REFERENCE = Path(__file__).parent / "reference"
@@ -46,39 +44,33 @@ def resets(env):
     return np.asarray(jit(jax.vmap(lambda k: env.reset(k).obs))(keys))
 
 
-def test_arm_is_panda_reach_arm(env):
-    """panda_push.xml's arm is panda.xml's: same bodies, joints and motors."""
-    assert_arm_is_reach_arm(env.mj_model)
+def test_hand_is_panda_xmls_hand(env):
+    assert_hand_is_reach_hand(env.mj_model)
 
 
-def test_motors_see_the_arms_own_dynamics(env):
-    """The mass matrix and bias forces the motors take from MJX's forward pass (the
-    arm's block) are the closed-form arm's (ArmDynamics.dynamics, panda.xml's arm
-    alone), over 64 random states with the cube anywhere, moving: the cube's free joint
-    adds nothing to the arm's block."""
-    keys = jax.random.split(jax.random.PRNGKey(2), 4)
-    n = 64
-    qpos = np.tile(np.concatenate([NEUTRAL, [0.0, 0.0, 0.02, 1.0, 0.0, 0.0, 0.0]]), (n, 1))
-    qpos[:, :7] += np.asarray(jax.random.uniform(keys[0], (n, 7), minval=-0.5, maxval=0.5))
-    qpos[:, 7:9] = np.asarray(jax.random.uniform(keys[1], (n, 2), minval=-0.15, maxval=0.15))
-    qvel = np.asarray(jax.random.uniform(keys[2], (n, 13), minval=-2.0, maxval=2.0))
+def test_hand_follows_the_closed_form_arm(env):
+    """Under random actions, the cube far away, the hand is where the closed-form arm's
+    grasp site is (the hand's motors reach it every 5 ms step) but for the table (the
+    hand stops FINGERTIPS above it) and the motors' force limit."""
 
-    def both(q, v):
-        data = mjx.make_data(env.model).replace(qpos=q, qvel=v)
-        data = mjx.fwd_velocity(env.model, mjx.fwd_position(env.model, data))
-        _, _, (matrix, bias) = env._arm_state(data)
-        closed_matrix, closed_bias = env.arm.dynamics(q[:7], v[:7])
-        return (
-            jnp.stack([jnp.stack(r) for r in matrix]),
-            jnp.stack(bias),
-            (jnp.stack([jnp.stack(r) for r in closed_matrix]), jnp.stack(closed_bias)),
-        )
+    def episode(key):
+        state = env.reset_to(env._neutral, jnp.zeros(3), jnp.array([5.0, 5.0, 0.02]))
 
-    matrix, bias, (closed_matrix, closed_bias) = jit(jax.vmap(both))(qpos, qvel)
-    m_gap = np.abs(matrix - closed_matrix).max() / np.abs(closed_matrix).max()
-    b_gap = np.abs(bias - closed_bias).max() / np.abs(closed_bias).max()
-    print(f"MJX against the closed form: M {m_gap:.1e}, bias {b_gap:.1e} (relative to the largest)")
-    assert m_gap < 1e-5 and b_gap < 1e-5
+        def body(state, k):
+            action = jax.random.uniform(k, (3,), minval=-1.0, maxval=1.0)
+            state = env.step(state, action)
+            site = env._site_pose(state.pipeline_state.userdata[:7])[0]
+            return state, (state.obs[EE], site)
+
+        return jax.lax.scan(body, state, jax.random.split(key, 50))[1]
+
+    hand, site = jit(jax.vmap(episode))(jax.random.split(jax.random.PRNGKey(3), 32))
+    site = np.asarray(site).copy()
+    site[..., 2] = np.maximum(site[..., 2], FINGERTIPS)
+    gap = np.linalg.norm(np.asarray(hand) - site, axis=-1)
+    print(f"hand against the arm's site: median {np.median(gap):.1e}, p99 "
+          f"{np.quantile(gap, 0.99):.1e}, max {gap.max():.1e} m")  # fmt: skip
+    assert np.median(gap) < 1e-4 and np.quantile(gap, 0.99) < 2e-3 and gap.max() < 5e-3
 
 
 def test_euler_is_pybullets():
@@ -127,11 +119,9 @@ def test_goal_interface(env, resets):
 def test_scripted_pusher_solves_the_task(scripted):
     """Behind the cube, down, tap it toward the goal: the task is solvable as defined.
 
-    Measured: 90.6% of these 64 episodes in MJX (float32; 95.3% since the motors read
-    MJX's M, a change of float32 rounding only), 92.2% of 64 others; in C
-    MuJoCo (float64) 61 of these 64 tasks. The bound leaves room for episodes that
-    float32 rounding tips either way: in a batch of another size, the same tasks have
-    given up to 5 points more or less."""
+    Measured: 95.3% of these 64 episodes in MJX (float32), as on the whole-arm model
+    before. The bound leaves room for episodes that float32 rounding tips either way: in
+    a batch of another size, the same tasks have given up to 5 points more or less."""
     obs0, obs, _ = scripted
     final = np.linalg.norm(obs[:, -1, OBJECT] - obs[:, -1, 18:21], axis=-1)
     start = np.linalg.norm(obs0[:, OBJECT] - obs0[:, 18:21], axis=-1)
@@ -154,10 +144,9 @@ def test_resting_cube_stays_put(scripted):
 
 @pytest.fixture(scope="module")
 def c_states(env, scripted):
-    """Every 2 ms state of a scripted episode in C MuJoCo (the first of the batch's)."""
+    """Every 5 ms state of a scripted episode in C MuJoCo (the first of the batch's)."""
     obs0 = scripted[0]
-    qpos = np.concatenate([NEUTRAL, obs0[0, OBJECT], [1.0, 0, 0, 0]])
-    return c_scripted_states(env, qpos, obs0[0, 18:21]), obs0[0, 18:21]
+    return c_scripted_states(env, start_of(env, obs0[0, OBJECT]), obs0[0, 18:21]), obs0[0, 18:21]
 
 
 def quantiles(errors):
@@ -165,16 +154,12 @@ def quantiles(errors):
 
 
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
-    """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
-
-    Measured (cube m, arm rad): median 2.6e-9, 1.2e-7; 99th percentile 5.9e-7, 1.7e-6;
-    max 3.9e-5, 1.2e-5. In float64 the cube's max is 3.5e-6 m (below): the rest of
-    float32's tail is its rounding."""
+    """From each of the episode's 400 states, one 5 ms step: MJX (float32) and C."""
     states, goal = c_states
     errors = one_step_errors(env, states, goal)
-    cube, arm = quantiles(errors["cube"]), quantiles(errors["arm"])
-    print(f"float32 one step: cube median / p99 / max {cube} m, arm {arm} rad")
-    assert cube[0] < 1e-7 and cube[1] < 1e-4 and cube[2] < 2e-4 and arm[2] < 1e-3
+    cube, hand = quantiles(errors["cube"]), quantiles(errors["hand"])
+    print(f"float32 one step: cube median / p99 / max {cube} m, hand {hand} m")
+    assert cube[0] < 1e-7 and cube[1] < 1e-4 and cube[2] < 2e-4 and hand[2] < 1e-4
 
 
 F64_SCRIPT = """
@@ -183,21 +168,20 @@ import numpy as np
 from tools.object_tasks.push import c_scripted_states, one_step_errors
 from envs.panda_push import PandaPush
 env = PandaPush()
-qpos, goal = (np.asarray(x) for x in json.loads(sys.argv[1]))
-errors = one_step_errors(env, c_scripted_states(env, qpos, goal), goal)
+start, goal = (np.asarray(x) for x in json.loads(sys.argv[1]))
+errors = one_step_errors(env, c_scripted_states(env, start, goal), goal)
 print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in errors.items()}))
 """
 
 
 @pytest.mark.slow  # a fresh x64 process; slide's and pick-and-place's float64 checks stay in
 def test_one_mjx_step_is_c_mujocos_float64(scripted):
-    """The same with x64 on. Measured: the median 0 (cube and arm); 99th percentile
-    4.6e-7 m, 1.7e-6 rad; max 3.5e-6 m, 1.2e-5 rad."""
+    """The same with x64 on."""
     obs0 = scripted[0]
-    qpos = np.concatenate([NEUTRAL, obs0[0, OBJECT], [1.0, 0, 0, 0]])
-    case = json.dumps([qpos.tolist(), obs0[0, 18:21].tolist()])
+    start = start_of(PandaPush(), obs0[0, OBJECT])
+    case = json.dumps([start.tolist(), obs0[0, 18:21].tolist()])
     errors = run_script(F64_SCRIPT, case, JAX_ENABLE_X64="1")
-    print(f"float64 one step: cube median / p99 / max {errors['cube']} m, arm {errors['arm']} rad")
-    cube, arm = errors["cube"], errors["arm"]
-    assert cube[0] < 1e-12 and arm[0] < 1e-12  # most steps: the same to rounding
-    assert cube[1] < 1e-4 and cube[2] < 2e-4 and arm[2] < 1e-3
+    print(f"float64 one step: cube median / p99 / max {errors['cube']} m, hand {errors['hand']} m")
+    cube, hand = errors["cube"], errors["hand"]
+    assert cube[0] < 1e-12 and hand[0] < 1e-12  # most steps: the same to rounding
+    assert cube[1] < 1e-4 and cube[2] < 2e-4 and hand[2] < 1e-4

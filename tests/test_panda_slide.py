@@ -11,13 +11,11 @@ import mujoco
 import numpy as np
 import pytest
 from fresh_process import run_script
-from reach_arm import assert_arm_is_reach_arm
+from object_hand import assert_hand_is_reach_hand
 
-from envs.panda import NEUTRAL
-from envs.panda_push import N_ARM
 from envs.panda_slide import PandaSlide
-from tools.object_tasks.episodes import run_c_episode, scripted_rollout
-from tools.object_tasks.slide import STATE_FIELDS, SlideSim, one_step_errors, scripted_action
+from tools.object_tasks.episodes import CSim, run_c_episode, scripted_rollout, start_of
+from tools.object_tasks.slide import STATE_FIELDS, one_step_errors, scripted_action
 
 EPISODES = 64
 HALF_RANGE = 0.15  # slide.py: goal_xy_range = obj_xy_range = 0.3
@@ -25,7 +23,7 @@ GOAL_X = 0.4  # slide.py: goal_x_offset
 START_Z = 0.03  # slide.py: object_size / 2, for the puck's start and the goal
 REST_Z = 0.015  # the puck's half height: its centre at rest on the table
 EE, PUCK, GOAL = slice(0, 3), slice(6, 9), slice(18, 21)
-SCRIPTED_SUCCESS = 0.9  # measured 98.4% (test_scripted_striker_solves_the_task)
+SCRIPTED_SUCCESS = 0.875  # measured 93.8% (test_scripted_striker_solves_the_task)
 
 
 @pytest.fixture(scope="module")
@@ -45,9 +43,8 @@ def scripted(env, keys):
     return scripted_rollout(env, scripted_action, keys, timed=True)
 
 
-def test_arm_is_panda_reach_arm(env):
-    """panda_slide.xml's arm is panda.xml's: same bodies, joints and motors."""
-    assert_arm_is_reach_arm(env.mj_model)
+def test_hand_is_panda_xmls_hand(env):
+    assert_hand_is_reach_hand(env.mj_model)
 
 
 def test_scene_is_panda_gyms(env):
@@ -66,7 +63,6 @@ def test_scene_is_panda_gyms(env):
         frozenset(("table_top", "object")): pytest.approx(0.04 * 0.5),
         frozenset(("floor", "object")): pytest.approx(0.04 * 0.5),
         frozenset(("fingers_collision", "object")): pytest.approx(0.04 * 1.0),
-        frozenset(("table", "fingers_collision")): pytest.approx(0.5 * 1.0),
     }
     assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
 
@@ -136,10 +132,10 @@ def test_scripted_striker_solves_the_task(scripted):
 def test_puck_falls_off_the_table_end(env):
     """Sent past x = 0.6, the puck leaves the table and lands on the floor (z = -0.4);
     sent at 0.3 m/s it stops on the table. C MuJoCo stepping the env's table plane."""
-    sim = SlideSim(env)
+    sim = CSim(env)
     for speed, lands in ((1.5, -0.4 + REST_Z), (0.3, REST_Z)):
-        sim.reset(np.concatenate([NEUTRAL, [0.3, 0.1, REST_Z, 1, 0, 0, 0]]), np.zeros(3))
-        sim.d.qvel[N_ARM] = speed
+        sim.reset(start_of(env, [0.3, 0.1, REST_Z]), np.zeros(3))
+        sim.d.qvel[env._object_dof] = speed
         for _ in range(20):
             sim.step(np.zeros(3))
         z = sim.d.qpos[env._object_qpos + 2]
@@ -149,12 +145,12 @@ def test_puck_falls_off_the_table_end(env):
 
 @pytest.fixture(scope="module")
 def c_states(env, scripted):
-    """Every 2 ms state of the first scripted episode's actions replayed in C MuJoCo,
+    """Every 5 ms state of the first scripted episode's actions replayed in C MuJoCo,
     and that replay's observations."""
     obs0, _, actions = scripted
-    qpos = np.concatenate([NEUTRAL, obs0[0, PUCK], [1.0, 0, 0, 0]])
+    start = start_of(env, obs0[0, PUCK])
     observed, _, states = run_c_episode(
-        SlideSim(env), qpos, obs0[0, GOAL], lambda _, t: actions[0, t], STATE_FIELDS
+        CSim(env), start, obs0[0, GOAL], lambda _, t: actions[0, t], STATE_FIELDS
     )
     return states, observed
 
@@ -164,14 +160,11 @@ def quantiles(errors):
 
 
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
-    """From each of the episode's 1,000 states, one 2 ms step: MJX (float32) and C.
-
-    Measured (puck m, arm rad): median 1.5e-9, 1.1e-7; 99th percentile 1.9e-5, 2.3e-7;
-    max 3.0e-5, 7.7e-5."""
+    """From each of the episode's 400 states, one 5 ms step: MJX (float32) and C."""
     errors = one_step_errors(env, c_states[0])
-    puck, arm = quantiles(errors["puck"]), quantiles(errors["arm"])
-    print(f"float32 one step: puck median / p99 / max {puck} m, arm {arm} rad")
-    assert puck[0] < 1e-7 and puck[1] < 1e-4 and puck[2] < 2e-4 and arm[2] < 1e-3
+    puck, hand = quantiles(errors["puck"]), quantiles(errors["hand"])
+    print(f"float32 one step: puck median / p99 / max {puck} m, hand {hand} m")
+    assert puck[0] < 1e-7 and puck[1] < 1e-4 and puck[2] < 2e-4 and hand[2] < 1e-4
 
 
 F64_SCRIPT = """
@@ -187,13 +180,11 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 
 
 def test_one_mjx_step_is_c_mujocos_float64(c_states, tmp_path):
-    """The same with x64 on, in a fresh process, from the states this test saves.
-    Measured: puck median 7.1e-15 m, 99th percentile 3.5e-9, max
-    5.8e-6; arm median 0, 99th percentile 1.1e-16, max 7.7e-5 rad."""
+    """The same with x64 on, in a fresh process, from the states this test saves."""
     path = tmp_path / "states.npz"
     np.savez(path, **c_states[0])
     errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
-    print(f"float64 one step: puck median / p99 / max {errors['puck']} m, arm {errors['arm']} rad")
-    puck, arm = errors["puck"], errors["arm"]
-    assert puck[0] < 1e-12 and arm[0] < 1e-12  # most steps: the same to rounding
-    assert puck[1] < 1e-4 and puck[2] < 2e-4 and arm[2] < 1e-3
+    print(f"float64 one step: puck median / p99 / max {errors['puck']} m, hand {errors['hand']} m")
+    puck, hand = errors["puck"], errors["hand"]
+    assert puck[0] < 1e-12 and hand[0] < 1e-12  # most steps: the same to rounding
+    assert puck[1] < 1e-4 and puck[2] < 2e-4 and hand[2] < 1e-4

@@ -20,9 +20,11 @@
   box (3.9 cm above the grasp site, above a grasped cube's top) has no contact pair.
   Contacts: only the pairs below: cube with table and each finger. Friction: Bullet's
   products of the lateral frictions (0.5, the fingers 1.0): cube-table 0.25, cube-fingers
-  0.5; condim 3. Finger-cube contacts are stiffer than MuJoCo's default (solref 0.01 s,
-  MuJoCo's least for 5 ms steps, not 0.02 s): the fingers close at up to ~5 m/s and squeeze
-  at the motors' 170 N, which on the default pressed them about a centimetre into the cube.
+  0.5; condim 3. Finger-cube contacts at MuJoCo's default solref (0.02 s; written out):
+  squeezed at the motors' 170 N, a held, lifted cube reads 0.038-0.040 m wide (panda-gym's
+  own fingers 0.034-0.040 m), and one MJX step from C's state stays at float32's rounding;
+  at 0.01 s (the stiffest MuJoCo allows at 5 ms) it read 0.0395-0.040 m but the grip's
+  stiffness made one step's median gap 5e-6 m (object) against C.
 -->
 <mujoco model="mjxher_panda_pick_and_place">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
@@ -83,8 +85,8 @@
   </worldbody>
   <contact>
     <pair geom1="object" geom2="table" condim="3" friction="0.25 0.25"/>
-    <pair geom1="object" geom2="left_finger_collision" condim="3" friction="0.5 0.5" solref="0.01 1"/>
-    <pair geom1="object" geom2="right_finger_collision" condim="3" friction="0.5 0.5" solref="0.01 1"/>
+    <pair geom1="object" geom2="left_finger_collision" condim="3" friction="0.5 0.5" solref="0.02 1"/>
+    <pair geom1="object" geom2="right_finger_collision" condim="3" friction="0.5 0.5" solref="0.02 1"/>
   </contact>
   <actuator>
     <!-- the hand's motors (N): the env sets the force that brings it onto the arm's site -->
