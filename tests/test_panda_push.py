@@ -5,6 +5,7 @@ the float64 comparison compiles its own in a fresh process (x64 is process-wide)
 """
 
 import json
+import os
 from pathlib import Path
 
 import jax
@@ -185,3 +186,30 @@ def test_one_mjx_step_is_c_mujocos_float64(scripted):
     cube, hand = errors["cube"], errors["hand"]
     assert cube[0] < 1e-12 and hand[0] < 1e-12  # most steps: the same to rounding
     assert cube[1] < 1e-4 and cube[2] < 2e-4 and hand[2] < 1e-4
+
+
+LIBRARY_SCRIPT = """
+import json, time
+import jax
+from envs import make_env
+env = make_env("panda-push")
+state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 16))
+step, action = jax.jit(jax.vmap(env.step)), jax.numpy.zeros((16, 3))
+jax.block_until_ready(step(state, action))
+start = time.perf_counter()
+for _ in range(5):
+    state = step(state, action)
+jax.block_until_ready(state)
+print(json.dumps({"ms": (time.perf_counter() - start) / 5 * 1e3}))
+"""
+
+
+def test_a_library_user_gets_the_fast_cpu_path():
+    """`from envs import make_env`, then jax.jit(jax.vmap(env.step)), in a process that
+    imports nothing else (no flag of mjxher's entry points): a 16-env push step takes
+    milliseconds (8 ms measured on 2 cores, jaxlib 0.11.2), not seconds (8.8 s with
+    jaxlib 0.10's default CPU emitters)."""
+    flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "emitters" not in f)
+    out = run_script(LIBRARY_SCRIPT, XLA_FLAGS=flags)
+    print(f"a 16-env push step from the library alone: {out['ms']:.1f} ms")
+    assert out["ms"] < 200
