@@ -17,7 +17,7 @@ def assert_hand_is_reach_hand(model: mujoco.MjModel) -> None:
     np.testing.assert_allclose(model.body_subtreemass[ee.id], hand.mass[0], rtol=1e-12)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    offset = reach.site("grasp").pos - hand.ipos  # hand frame: z toward the fingers
+    offset = hand.ipos - reach.site("grasp").pos  # hand frame: z toward the fingers
     np.testing.assert_allclose(data.subtree_com[ee.id], offset * [1, -1, -1], atol=1e-4)
     np.testing.assert_allclose(model.site("grasp").pos, 0.0)
     assert model.site("grasp").bodyid == ee.id
