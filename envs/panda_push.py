@@ -82,7 +82,7 @@ class PandaPush(PandaReachAnalytic):
     model_path = MODEL_PATH  # the task's scene; a subclass names its own
     reference_task = "PandaPush-v3"
     achieved_part = "object_position"
-    physics_substeps = 8  # MJX steps (of the model's 5 ms) an env step: n_substeps x 2 ms
+    frame_skip = 8  # MuJoCo steps of the model's 5 ms an env step (n_substeps: the arm's 2 ms)
 
     def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
         # PandaReach builds the closed-form arm (and its IK chain) from panda.xml.
@@ -101,9 +101,9 @@ class PandaPush(PandaReachAnalytic):
         self._hand_weight = -float(m.body_subtreemass[hand]) * m.opt.gravity
         self._hand_force = jnp.asarray(m.actuator_ctrlrange[:3, 1], jnp.float32)
         arm_h, h = self.arm.timestep, float(m.opt.timestep)
-        assert np.isclose(self.n_substeps * arm_h, self.physics_substeps * h)
+        assert np.isclose(self.n_substeps * arm_h, self.frame_skip * h)
         # Each MJX step's end, linearly between the arm's 2 ms positions (n_substeps + 1).
-        ends = (np.arange(self.physics_substeps) + 1) * h / arm_h
+        ends = (np.arange(self.frame_skip) + 1) * h / arm_h
         grid = np.arange(self.n_substeps + 1)
         self._interpolation = np.maximum(0.0, 1.0 - np.abs(ends[:, None] - grid)).astype(np.float32)
 
@@ -164,14 +164,14 @@ class PandaPush(PandaReachAnalytic):
         def substep(j, d):
             return mjx.step(self.model, self._inputs(d, jax.tree.map(lambda x: x[j], targets)))
 
-        data = jax.lax.fori_loop(0, self.physics_substeps, substep, data.replace(userdata=userdata))
+        data = jax.lax.fori_loop(0, self.frame_skip, substep, data.replace(userdata=userdata))
         obs = self._observation(data)
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
     def _plan(self, qpos, qvel, userdata, action):
         """The arm's env step in closed form: its new state (userdata) and the hand's
-        target at each MJX step's end `[physics_substeps, 3]` (a subclass adds its own)."""
+        target at each MJX step's end `[frame_skip, 3]` (a subclass adds its own)."""
         arm_q, arm_v = userdata[:N_ARM], userdata[N_ARM:]
         # panda-gym moves from the ee position of 2 ms before: the hand's, where the
         # table or the cube may have stopped it.
@@ -240,4 +240,4 @@ class PandaPush(PandaReachAnalytic):
 
     def observation_layout(self, steps: int) -> dict:
         layout = super().observation_layout(steps)
-        return {**layout, "substeps": self.physics_substeps}
+        return {**layout, "substeps": self.frame_skip}

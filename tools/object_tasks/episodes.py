@@ -96,14 +96,14 @@ class CSim:
         return np.asarray(self._observe(x(d.qpos), x(d.qvel), x(d.mocap_pos[0])))
 
     def step(self, action, record=None):
-        """One env step (physics_substeps MuJoCo steps); `record`: a dict of lists that
+        """One env step (frame_skip MuJoCo steps); `record`: a dict of lists that
         gets each MuJoCo step's state of those mjData fields (the inputs set) before it."""
         d, x = self.d, jax_float
         userdata, targets = self._plan(x(d.qpos), x(d.qvel), x(d.userdata), x(action))
         d.userdata[:] = userdata
         leaves, tree = jax.tree.flatten(targets)
         leaves = [np.asarray(leaf) for leaf in leaves]
-        for j in range(self.env.physics_substeps):
+        for j in range(self.env.frame_skip):
             target = jax.tree.unflatten(tree, [leaf[j] for leaf in leaves])
             ctrl, applied, mocap = self._inputs(x(d.qpos), x(d.qvel), x(d.mocap_pos), target)
             d.ctrl[:], d.xfrc_applied[:], d.mocap_pos[:] = ctrl, applied, mocap
