@@ -1,4 +1,4 @@
-"""MJX's Newton iterations per 2 ms step on panda-push, per env and per vmapped solve.
+"""MJX's Newton iterations per MuJoCo step on panda-push, per env and per vmapped solve.
 
 Vmapped, MJX's solver loop runs until the batch's slowest env is done, so a GPU step
 pays for the maximum over the batch (BENCHMARKS.md). The scripted pusher on 16 envs

@@ -17,11 +17,12 @@ TEACHER_EPISODES = 2  # per policy: 300 env steps a task, contacts of three kind
 DIVERGENCE_EPISODES = 32
 # One env step from C's state, |MJX - C| (hand m, fingers m, object m, angle rad): the
 # median is float32's rounding (the slide puck's spin about its axis, which friction
-# barely holds, 2e-6 rad); the 99th percentile is set by contact-rich steps, where MJX's
+# barely holds, 2e-6 rad; pick-and-place's fingers squeezing the cube, 1.7e-6 m, and
+# 1.96e-6 under SSE4_2); the 99th percentile is set by contact-rich steps, where MJX's
 # contacts are not C's (docs/TASKS.md). Bounds: 3 to 5 times the largest measured; the
 # object's is set by push's noisy pusher, 5.7e-3 m (MJX's capsule-box test against C's: the
 # fingers as a box, 3.1e-4 m, made the push step 1.4-1.7 times slower).
-MEDIAN = {"hand": 2e-6, "fingers": 2e-6, "object": 2e-6, "angle": 1e-4}
+MEDIAN = {"hand": 2e-6, "fingers": 5e-6, "object": 2e-6, "angle": 1e-4}
 P99 = {"hand": 1e-3, "fingers": 1e-3, "object": 2e-2, "angle": 0.3}
 # The median env step by which MJX and C (ee or object 5 mm apart) have parted, at least.
 PARTED_BY = {"push": 14, "slide": 40, "pick_and_place": 40}
