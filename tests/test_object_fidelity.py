@@ -18,7 +18,7 @@ DIVERGENCE_EPISODES = 32
 # One env step from C's state, |MJX - C| (hand m, fingers m, object m, angle rad): the
 # median is float32's rounding (the slide puck's spin about its axis, which friction
 # barely holds, 2e-6 rad; pick-and-place's fingers squeezing the cube, 1.7e-6 m, and
-# 1.96e-6 under SSE4_2); the 99th percentile is set by contact-rich steps, where MJX's
+# just under 2e-6 under SSE4_2); the 99th percentile is set by contact-rich steps, where MJX's
 # contacts are not C's (docs/TASKS.md). Bounds: 3 to 5 times the largest measured; the
 # object's is set by push's noisy pusher, 5.7e-3 m (MJX's capsule-box test against C's: the
 # fingers as a box, 3.1e-4 m, made the push step 1.4-1.7 times slower).
