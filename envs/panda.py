@@ -192,14 +192,18 @@ class PandaReach(GoalEnv):
         reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
-    def _joint_targets(self, qpos: jax.Array, qvel: jax.Array, action: jax.Array) -> jax.Array:
-        """The joint targets that `action` asks for from joint angles `qpos`, speeds `qvel`."""
+    def _joint_targets(
+        self, qpos: jax.Array, qvel: jax.Array, action: jax.Array, start: jax.Array | None = None
+    ) -> jax.Array:
+        """The joint targets that `action` asks for from joint angles `qpos`, speeds `qvel`;
+        `start`: the ee position the action moves from, if not the arm's own."""
         action = jnp.clip(action, -1.0, 1.0)
         if self.control == "ee":
             # panda-gym adds the action to the ee position that PyBullet computed at the
             # start of its last 2 ms step, before it moved the joints: there the joints
             # were at qpos - h qvel (semi-implicit Euler's last position update).
-            start = self._site_pose(qpos - self.mj_model.opt.timestep * qvel)[0]
+            if start is None:
+                start = self._site_pose(qpos - self.mj_model.opt.timestep * qvel)[0]
             target = start + self.ee_step * action
             joints = self._inverse_kinematics(target.at[2].max(0.0), qpos)
         else:
