@@ -133,7 +133,7 @@ case $step in
       --steps 5 --out "$out/envstep-object"
     if [[ -n ${OLD_TREE:-} ]]; then
       old=$(cd "$OLD_TREE" && pwd)
-      run envstep-object-old 300 env PYTHONPATH="$old" python "$old/benchmarks/env_step.py" \
+      run envstep-object-old 300 env PYTHONPATH="$old:${PYTHONPATH#$PWD:}" python "$old/benchmarks/env_step.py" \
         --env panda-push panda-slide panda-pick-and-place --brax-peer ant \
         --batch-sizes 16 1024 8192 --compile-threads 12 --steps 5 --out "$out/envstep-object-old"
     fi
