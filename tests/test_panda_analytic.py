@@ -161,6 +161,7 @@ def test_one_step_follows_the_mjx_panda_in_float32(envs, steps):
     np.testing.assert_array_equal(r_ours, r_mjx)
 
 
+@pytest.mark.long  # 64 MJX Panda episodes compiled; test_panda_env keeps its reset and hold
 def test_scripted_episodes_follow_the_mjx_panda(envs, steps):
     """64 50-step episodes of the scripted policy clip((goal - ee) / 0.05, -1, 1), of
     which those whose fingers stay above the table (the closed form has none)."""

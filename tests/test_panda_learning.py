@@ -31,6 +31,7 @@ def test_her_reaches_90_percent_after_one_report_epoch(tmp_path):
     assert summary["final_success_rate"] >= 0.9
 
 
+@pytest.mark.long  # the MJX Panda in the trainer; test_training runs the trainer on the Reacher
 def test_the_trainer_runs_the_panda_end_to_end(tmp_path):
     """The tiny protocol on the Panda: an epoch's rollouts, relabelling, updates and
     evaluation with its 9-entry observations, 3-D goals and 3-D actions."""
