@@ -2,9 +2,10 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: object-train, object-solver, object-push, object-pick-and-place, object-slide,
-# object-envstep, kstudy-push, kstudy-slide, kstudy-pick-and-place, experiments, exp-reacher,
-# exp-panda, exp-init, exp-k, kablation, panda, panda-analytic, scaling, analytic, envstep,
-# flags, train-flags, precision, mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
+# object-envstep, push-learned, kstudy-push, kstudy-slide, kstudy-pick-and-place,
+# experiments, exp-reacher, exp-panda, exp-init, exp-k, kablation, panda, panda-analytic,
+# scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
+# brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -141,6 +142,13 @@ case $step in
     run kstudy-push-epoch 400 python train.py sweep experiments/kstudy_push.toml --epochs 1 \
       --name kstudy-push-epoch --out-dir runs/gpu --no-checkpoint
     tar -czf "$out/kstudy-push-epoch.tar.gz" -C runs/gpu --exclude=.lock kstudy-push-epoch ;;
+  push-learned)  # push on today's model with the k study's settings, future k = 4, 3 seeds,
+    # its 15 epochs (experiments/kstudy_push.toml; the whole-arm model's study is RESULTS')
+    rm -rf runs/gpu/push-future-k4
+    run push-future-k4 900 python train.py sweep experiments/kstudy_push.toml \
+      --grid strategy=future k=4 --seeds 3 --name push-future-k4 --out-dir runs/gpu \
+      --no-checkpoint
+    cp runs/gpu/push-future-k4/results.csv runs/gpu/push-future-k4/sweep.json "$out/" ;;
   kstudy-push)  # the k study on push (experiments/kstudy_push.toml): 51 runs, one program
     # of 15 epochs, longer than one 10-minute call: start it in the background on a warm
     # machine (EXPERIMENT_LIMIT=1500 setsid nohup bash benchmarks/reproduce.sh kstudy-push
@@ -264,7 +272,7 @@ case $step in
     python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
   all)
     for each in object-train object-solver object-push object-pick-and-place object-slide \
-      object-envstep kstudy-push kstudy-slide kstudy-pick-and-place experiments exp-reacher \
+      object-envstep push-learned kstudy-push kstudy-slide kstudy-pick-and-place experiments exp-reacher \
       exp-panda exp-init exp-k kablation panda \
       panda-analytic scaling analytic envstep flags train-flags precision mjx-epoch kernels \
       brax-sac brax-sac-1024 breakdown targets; do
