@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import argparse
 
+import jax
 import numpy as np
 
 from benchmarks.common import env_with_solver, parse_solver_variant, rollout_tasks
 from envs.panda_push import PandaPush
-from tools.object_tasks.episodes import CSim, jax_float, jit, run_c_episode, start_of
+from tools.object_tasks.episodes import CSim, jax_float, run_c_episode, start_of
 from tools.object_tasks.push import scripted_action
 
 
@@ -31,7 +32,7 @@ def scripted_episodes(env: PandaPush, episodes: int) -> tuple[np.ndarray, ...]:
             stats = self.d.solver[: min(n, len(self.d.solver))]
             evaluations.extend(int(stat.neval) for stat in stats)
 
-    policy = jit(scripted_action)
+    policy = jax.jit(scripted_action)
     sim = CountingSim(env)
     for goal, cube in zip(*rollout_tasks(env.sample_goal_and_object, episodes), strict=True):
         start = start_of(env, cube)

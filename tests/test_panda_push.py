@@ -16,7 +16,7 @@ from fresh_process import run_script
 from object_hand import assert_hand_is_reach_hand
 
 from envs.panda_push import FINGERTIPS, PandaPush, euler_from_quaternion
-from tools.object_tasks.episodes import jit, resting_cube_motion, scripted_rollout, start_of
+from tools.object_tasks.episodes import resting_cube_motion, scripted_rollout, start_of
 from tools.object_tasks.push import c_scripted_states, one_step_errors, scripted_action
 
 REFERENCE = Path(__file__).parent / "reference"
@@ -42,7 +42,7 @@ def scripted(env):
 @pytest.fixture(scope="module")
 def resets(env):
     keys = jax.random.split(jax.random.PRNGKey(1), 4096)
-    return np.asarray(jit(jax.vmap(lambda k: env.reset(k).obs))(keys))
+    return np.asarray(jax.jit(jax.vmap(lambda k: env.reset(k).obs))(keys))
 
 
 def test_hand_is_panda_xmls_hand(env):
@@ -65,7 +65,7 @@ def test_hand_follows_the_closed_form_arm(env):
 
         return jax.lax.scan(body, state, jax.random.split(key, 50))[1]
 
-    hand, site = jit(jax.vmap(episode))(jax.random.split(jax.random.PRNGKey(3), 32))
+    hand, site = jax.jit(jax.vmap(episode))(jax.random.split(jax.random.PRNGKey(3), 32))
     site = np.asarray(site).copy()
     site[..., 2] = np.maximum(site[..., 2], FINGERTIPS)
     gap = np.linalg.norm(np.asarray(hand) - site, axis=-1)

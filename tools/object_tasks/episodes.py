@@ -22,9 +22,6 @@ def resting_cube_motion(obs0, obs, ee, cube, rest_z: float) -> tuple[float, floa
     return sink, drift.max(), int(high.sum())
 
 
-jit = jax.jit  # (jaxlib 0.10 needed CPU compiler options here)
-
-
 def jax_float(a) -> np.ndarray:
     """`a` in JAX's precision (float64 with x64 on, else float32), as numpy: a jitted
     function takes it as it is (jnp.asarray costs 0.1 ms a call, C episodes make 10^5)."""
@@ -48,14 +45,14 @@ def scripted_rollout(env, policy, keys, timed=False) -> tuple[np.ndarray, ...]:
         _, (obs, actions) = jax.lax.scan(body, state, steps, env.episode_length)
         return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
 
-    return tuple(np.asarray(x) for x in jit(rollout)(keys))
+    return tuple(np.asarray(x) for x in jax.jit(rollout)(keys))
 
 
 def start_of(env, object_pos, fingers=None) -> np.ndarray:
     """A reset's state as one vector: the model's qpos, then its userdata (the arm's joint
     angles and speeds), the arm at its neutral pose and the object at `object_pos`."""
     extra = () if fingers is None else (jnp.asarray(fingers),)
-    qpos, userdata = jit(env.start_state)(jnp.asarray(NEUTRAL), jnp.asarray(object_pos), *extra)
+    qpos, userdata = jax.jit(env.start_state)(jnp.asarray(NEUTRAL), jnp.asarray(object_pos), *extra)
     return np.concatenate([qpos, userdata]).astype(np.float64)
 
 
@@ -69,16 +66,16 @@ class CSim:
     def __init__(self, env):
         self.env, self.m = env, env.mj_model
         self.d = mujoco.MjData(self.m)
-        self._observe = jit(env._observation_of)
-        self._plan = jit(env._plan)
-        self._mocap = jit(env._mocap_positions)
+        self._observe = jax.jit(env._observation_of)
+        self._plan = jax.jit(env._plan)
+        self._mocap = jax.jit(env._mocap_positions)
 
         def inputs(qpos, qvel, mocap, target):
             data = mjx.make_data(env.model).replace(qpos=qpos, qvel=qvel, mocap_pos=mocap)
             data = env._inputs(data, target)
             return data.ctrl, data.xfrc_applied, data.mocap_pos
 
-        self._inputs = jit(inputs)
+        self._inputs = jax.jit(inputs)
 
     def reset(self, start: np.ndarray, goal: np.ndarray):
         """At rest at `start` (qpos, then userdata: `start_of`), the goal's mocap at `goal`
@@ -130,13 +127,11 @@ def run_c_episode(sim: CSim, start: np.ndarray, goal: np.ndarray, act, fields=()
     return np.stack(out), np.stack(taken), {k: np.stack(v) for k, v in states.items()}
 
 
-# jaxlib 0.10's batched Cholesky (MJX's factorizations of M and of the solver's Hessian,
-# nv x nv) splits a batch over XLA's CPU thread pool when batch x nv^3 / 3 >= 200,000 and
-# waits for the parts on a worker of that same pool: when two such factorizations run at
-# once on 2 cores, both workers wait and the program never ends (a vmapped mjx.step over
-# 1,000 states hung about one run in three; `python -m tools.object_tasks.fidelity` runs
-# 32 at a time). Below that size it factorizes inline: vmapped MJX steps here go in
-# chunks of CHUNK states (the tasks' nv is 13 to 15; 32 states stay inline up to nv 26).
+# Vmapped MJX steps here go in chunks of CHUNK states: one compiled program for any
+# number of states. (With jaxlib 0.10 they also had to: its batched Cholesky split a batch
+# of batch x nv^3 / 3 >= 200,000 over XLA's CPU pool and waited on a worker of that pool,
+# and two at once on 2 cores never ended. The pinned jaxlib runs wide programs to the end:
+# tests/test_wide_cpu_programs.py.)
 CHUNK = 32
 LAPACK_INLINE_WORK = 200_000
 
@@ -177,7 +172,7 @@ def one_step_qpos_errors(env, states: dict, fields, goal=None) -> np.ndarray:
         return mjx.step(env.model, data).qpos
 
     batch = [np.stack(states[k]) for k in fields]
-    (mjx_qpos,) = in_chunks(jit(jax.vmap(mjx_step)), batch, m.nv)
+    (mjx_qpos,) = in_chunks(jax.jit(jax.vmap(mjx_step)), batch, m.nv)
     return np.abs(mjx_qpos - np.stack(c_qpos))
 
 
@@ -219,8 +214,8 @@ class MjxEnvSteps:
             out = env.step(State(data, obs, zero, zero, {}, {}), action).pipeline_state
             return out.qpos, out.qvel, out.qacc_warmstart, out.mocap_pos, out.userdata
 
-        self._step = jit(jax.vmap(step))
-        self._observe = jit(jax.vmap(lambda q, v, m: env._observation_of(q, v, m[0])))
+        self._step = jax.jit(jax.vmap(step))
+        self._observe = jax.jit(jax.vmap(lambda q, v, m: env._observation_of(q, v, m[0])))
 
     def __call__(self, states: dict, actions: np.ndarray) -> dict:
         """One env step from each state (`[N, ...]` arrays) under its action `[N, act]`:

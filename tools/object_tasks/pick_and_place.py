@@ -6,7 +6,7 @@ import numpy as np
 
 from envs.panda_pick_and_place import FINGERS
 from envs.panda_push import HAND
-from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
+from tools.object_tasks.episodes import CSim, jax_float, one_step_qpos_errors, run_c_episode
 
 HOVER = 0.05  # m of the ee above the cube's centre before lowering (fingertips 7 mm below it)
 NEAR_XY = 0.006  # m: the ee over the cube's centre, to lower onto it
@@ -67,7 +67,7 @@ def c_episode(env, start: np.ndarray, goal: np.ndarray, actions=None, states=Non
     computed by the env's own JAX functions in JAX's precision: these `actions`, or the
     scripted picker's. `states`: a dict to fill with every MuJoCo step's state (qpos, qvel, ctrl,
     the solver's warm start) before its step."""
-    policy = jit(scripted_action)
+    policy = jax.jit(scripted_action)
 
     def act(obs, t):
         return np.clip(policy(jax_float(obs)) if actions is None else actions[t], -1.0, 1.0)

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.panda_push import HAND
-from tools.object_tasks.episodes import CSim, jax_float, jit, one_step_qpos_errors, run_c_episode
+from tools.object_tasks.episodes import CSim, jax_float, one_step_qpos_errors, run_c_episode
 
 BEHIND = 0.045  # m from the cube's centre to the ee's, behind it, before pushing
 PUSH_HEIGHT = 0.02  # the ee at the cube's centre height
@@ -79,7 +79,7 @@ def c_scripted_states(env, start: np.ndarray, goal: np.ndarray) -> dict:
     stepped by C MuJoCo (float64) on the env's MjModel, the control computed by the
     env's own JAX functions: qpos, qvel, ctrl (the hand's motor forces for the coming
     step) and the solver's warm start, `[T x substeps, ...]`."""
-    policy = jit(scripted_action)
+    policy = jax.jit(scripted_action)
 
     def act(obs, _):
         return policy(jax_float(obs))

@@ -8,7 +8,7 @@ import numpy as np
 
 from envs.panda_push import HAND
 from envs.panda_slide import DAMPING_K1, DAMPING_K2
-from tools.object_tasks.episodes import CSim, jit, one_step_qpos_errors, run_c_episode
+from tools.object_tasks.episodes import CSim, one_step_qpos_errors, run_c_episode
 
 FRICTION = 0.02  # puck-table: Bullet's product of the puck's 0.04 and the table's 0.5
 G = 9.81
@@ -158,7 +158,7 @@ def c_scripted_episode(env, start: np.ndarray, goal: np.ndarray, record=False):
     """The scripted striker's episode from rest at `start` in C MuJoCo: observations
     `[T + 1, 21]`, and with `record` every MuJoCo step's state `[T x 8, ...]` (for the
     striker's success in C: benchmarks/slide_scripted.py, about 30 s an episode)."""
-    policy = jit(scripted_action)
+    policy = jax.jit(scripted_action)
 
     def act(obs, t):
         return np.asarray(policy(jnp.asarray(obs), t))
@@ -180,7 +180,7 @@ def calibrate_strike(env, start, goal, strikes=STRIKE_S, settle=8):
     """The puck's speed and travel after one strike of each size (m), struck from where
     the scripted striker stands ready, `settle` steps after it first does, in the
     episode from `start` toward `goal` (the goal far enough that it waits there)."""
-    sim, policy = CSim(env), jit(scripted_action)
+    sim, policy = CSim(env), jax.jit(scripted_action)
     sim.reset(start, goal)
     waited = 0
     for t in range(env.episode_length):
