@@ -27,6 +27,10 @@ P99 = {"hand": 1e-3, "fingers": 1e-3, "object": 2e-2, "angle": 0.3}
 # The median env step by which MJX and C (ee or object 5 mm apart) have parted, at least.
 PARTED_BY = {"push": 14, "slide": 40, "pick_and_place": 40}
 
+# The long tier (and CI's instruction-set runs): 32 scripted episodes replayed in C per task.
+# The default tier keeps each task's one-step check against C (test_panda_*.py).
+pytestmark = pytest.mark.long
+
 
 @pytest.fixture(
     scope="module",

@@ -49,6 +49,7 @@ def test_hand_is_panda_xmls_hand(env):
     assert_hand_is_reach_hand(env.mj_model)
 
 
+@pytest.mark.long  # the closed-form arm and the hand compiled apart
 def test_hand_follows_the_closed_form_arm(env):
     """Under random actions, the cube far away, the hand is where the closed-form arm's
     grasp site is (the hand's motors reach it every 5 ms step) but for the table (the
@@ -209,6 +210,7 @@ print(json.dumps({"ms": (time.perf_counter() - start) / 5 * 1e3}))
 """
 
 
+@pytest.mark.long  # a fresh process compiles the step again
 def test_a_library_user_gets_the_fast_cpu_path():
     """`from envs import make_env`, then jax.jit(jax.vmap(env.step)), in a process that
     imports nothing else (no flag of mjxher's entry points): a 16-env push step takes

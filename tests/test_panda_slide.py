@@ -129,6 +129,7 @@ def test_scripted_striker_solves_the_task(scripted):
     assert np.all(obs[:, :, 2] > -0.005)  # the ee: the fingers on the table hold it up
 
 
+@pytest.mark.long  # a rollout of its own
 def test_puck_falls_off_the_table_end(env):
     """Sent past x = 0.6, the puck leaves the table and lands on the floor (z = -0.4);
     sent at 0.3 m/s it stops on the table. C MuJoCo stepping the env's table plane."""
@@ -182,6 +183,7 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
+@pytest.mark.long  # a fresh x64 process; the float32 check above stays
 def test_one_mjx_step_is_c_mujocos_float64(c_states, tmp_path):
     """The same with x64 on, in a fresh process, from the states this test saves.
     Measured: puck median 5.6e-15, p99 2.0e-8, max 3.2e-5 m; hand max 1.1e-5 m."""

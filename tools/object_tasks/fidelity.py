@@ -36,7 +36,6 @@ from tools.object_tasks.episodes import (
     MjxEnvSteps,
     c_env_steps,
     jax_float,
-    jit,
     run_c_episode,
     start_of,
 )
@@ -111,7 +110,7 @@ def qpos_gaps(task: Task, env, mjx_qpos: np.ndarray, c_qpos: np.ndarray) -> dict
 @functools.cache
 def jitted_policy(name: str):
     """The task's scripted policy, compiled once."""
-    return jit(TASKS[name].policy)
+    return jax.jit(TASKS[name].policy)
 
 
 def c_policy(task: Task, kind: str, seed: int):
@@ -154,7 +153,7 @@ def mjx_start(env, starts: np.ndarray, goals: np.ndarray) -> dict:
     """MJX states at rest at `starts` `[B, nq + nuserdata]` (`start_of`), the goals'
     mocaps at `goals` `[B, 3]`."""
     qpos, userdata = starts[:, : env.mj_model.nq], starts[:, env.mj_model.nq :]
-    mocap = jit(jax.vmap(env._mocap_positions))(jax_float(qpos), jax_float(goals))
+    mocap = jax.jit(jax.vmap(env._mocap_positions))(jax_float(qpos), jax_float(goals))
     zero = np.zeros((len(qpos), env.mj_model.nv))
     return {"qpos": qpos, "qvel": zero, "qacc_warmstart": zero, "mocap_pos": np.asarray(mocap),
             "userdata": userdata}  # fmt: skip
