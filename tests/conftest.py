@@ -38,6 +38,8 @@ def compilation_cache():
 # files (--dist loadfile) in this order (--no-loadscope-reorder, pyproject.toml), so a long
 # file does not start last and leave the other worker idle at the end.
 SLOWEST_FIRST = (
+    "test_wide_cpu_programs.py",  # the long tier's longest: ten fresh processes
+    "test_panda_motion.py",
     "test_panda_env.py",
     "test_sweep.py",
     "test_training.py",
@@ -47,7 +49,6 @@ SLOWEST_FIRST = (
     "test_reacher_env.py",
     "test_panda_slide.py",
     "test_reacher_analytic.py",
-    "test_panda_motion.py",
     "test_eval.py",
     "test_panda_analytic.py",
     "test_panda_gym_transfer.py",
