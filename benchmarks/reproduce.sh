@@ -2,7 +2,7 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: object-train, object-solver, object-push, object-pick-and-place, object-slide,
-# object-envstep, push-learned, kstudy-push, kstudy-slide, kstudy-pick-and-place,
+# object-envstep, push-learned, object-studies, kstudy-push, kstudy-slide, kstudy-pick-and-place,
 # experiments, exp-reacher, exp-panda, exp-init, exp-k, kablation, panda, panda-analytic,
 # scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
 # brax-sac-1024, breakdown, targets, all.
@@ -149,6 +149,20 @@ case $step in
       --grid strategy=future k=4 --seeds 3 --name push-future-k4 --out-dir runs/gpu \
       --no-checkpoint
     cp runs/gpu/push-future-k4/results.csv runs/gpu/push-future-k4/sweep.json "$out/" ;;
+  object-studies)  # the push k study's k final and future rows with 10 seeds
+    # (kstudy_push_seeds.toml: 80 runs, 15 epochs) and the searches for settings that learn
+    # slide and pick-and-place (search_*.toml, each with alpha fixed and learned): five
+    # programs at once, about 25 minutes: start it in the background on a warm machine
+    # from a copy of the tree (EXPERIMENT_LIMIT=1500 setsid nohup bash
+    # benchmarks/reproduce.sh object-studies DIR &) and copy runs/gpu/*/results.csv in
+    # each call; a sweep cut by its limit keeps its finished epochs.
+    experiments "kstudy_push_seeds experiments/kstudy_push_seeds.toml --no-checkpoint" \
+      "search_slide experiments/search_slide.toml --no-checkpoint" \
+      "search_slide-learned-alpha experiments/search_slide.toml --no-checkpoint --learn-alpha \
+      --grid gamma=0.95,0.98 learning_rate=0.001,0.0003" \
+      "search_pick_and_place experiments/search_pick_and_place.toml --no-checkpoint" \
+      "search_pick_and_place-learned-alpha experiments/search_pick_and_place.toml \
+      --no-checkpoint --learn-alpha --grid grasp_start=0,0.5 gamma=0.95,0.98 learning_rate=0.001" ;;
   kstudy-push)  # the k study on push (experiments/kstudy_push.toml): 51 runs, one program
     # of 15 epochs, longer than one 10-minute call: start it in the background on a warm
     # machine (EXPERIMENT_LIMIT=1500 setsid nohup bash benchmarks/reproduce.sh kstudy-push

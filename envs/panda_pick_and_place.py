@@ -21,6 +21,10 @@ from envs.panda_push import HAND, OBJECT_GOAL_PART, OBJECT_PARTS, PandaPush
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda_pick_and_place.xml"
 FINGERS = slice(3, 5)  # the fingers' qpos and qvel follow the hand's
+# A held cube's start (`reset_grasped`): each finger this far from the hand's centre,
+# 2 mm into the 4 cm cube, so that the fingers' motors hold it from the first step.
+HELD_FINGER = 0.018
+GRASP_IK_ROUNDS = 12  # IK linearisations that bring the arm's grasp site onto the cube
 
 
 class PandaPickAndPlace(PandaPush):
@@ -74,6 +78,23 @@ class PandaPickAndPlace(PandaPush):
     def reset(self, rng: jax.Array) -> State:
         goal, object_pos = self.sample_task(rng)
         return self.reset_to(self._neutral, goal, object_pos)
+
+    def reset_grasped(self, rng: jax.Array) -> State:
+        """`reset(rng)`'s goal and cube, the cube lifted to a height drawn like the goal's
+        and held between the closed fingers at the grasp site: the HER paper's start for
+        pick-and-place exploration (`TrainConfig.grasp_start`), not panda-gym's reset."""
+        goal, object_pos = self.sample_task(rng)
+        low, high = self.goal_low[2], self.goal_high[2]
+        height = jax.random.uniform(jax.random.fold_in(rng, 1), minval=low, maxval=high)
+        object_pos = object_pos.at[2].set(height)
+
+        def closer(_, q):  # IK from the neutral pose, relinearised each round
+            return jnp.clip(self._inverse_kinematics(object_pos, q), self._low, self._high)
+
+        arm_q = jax.lax.fori_loop(0, GRASP_IK_ROUNDS, closer, self._neutral)
+        # the cube at the grasp site the arm reached (within a millimetre of the target)
+        object_pos = self._site_pose(arm_q)[0]
+        return self.reset_to(arm_q, goal, object_pos, jnp.full(2, HELD_FINGER))
 
     def sample_task(self, rng: jax.Array) -> tuple[jax.Array, jax.Array]:
         """The goal (3) and the cube's position (3) of a reset, as pick_and_place.py

@@ -175,6 +175,10 @@ class TrainConfig:
         float | None, tyro.conf.arg(help_behavior_hint="(default: -action size)")
     ] = None
     """Target entropy for a learned alpha."""
+    grasp_start: float = _setting(0.0, TRACED)
+    """Share of training episodes that start with the cube held in the closed gripper in the
+    air (panda-pick-and-place only; the HER paper's aid to explore it). Evaluation always
+    starts from panda-gym's reset."""
     normalize_observations: bool = _setting(True, PROGRAM)
     """Normalise network inputs by running mean and std, clipped to +-5 (OpenAI HER's practice)."""
     seed: int = 0
@@ -240,6 +244,15 @@ class TrainConfig:
             raise ConfigError(f"--learning-rate must be > 0, got {self.learning_rate}")
         if not self.alpha > 0:
             raise ConfigError(f"--alpha must be > 0, got {self.alpha}")
+        if not 0 <= self.grasp_start <= 1:
+            raise ConfigError(
+                f"--grasp-start is a share of episodes in [0, 1], got {self.grasp_start}"
+            )
+        if self.grasp_start > 0 and not hasattr(env_class(self.env), "reset_grasped"):
+            raise ConfigError(
+                f"--grasp-start starts episodes with a cube in the gripper; {self.env} has none "
+                "(only panda-pick-and-place)"
+            )
         per_episode = self.steps * (1 + self.copies)
         if self.buffer_capacity < per_episode * self.episodes:
             raise ConfigError(
@@ -300,6 +313,7 @@ class HParams:
     tau: jnp.ndarray
     alpha: jnp.ndarray
     threshold: jnp.ndarray
+    grasp_start: jnp.ndarray
     dense: jnp.ndarray  # the reward: dense -distance where True, else sparse 0/-1
     strategy: jnp.ndarray | None  # None where compiled in (TrainConfig.traced_settings)
     k: jnp.ndarray | None

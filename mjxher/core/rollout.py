@@ -12,10 +12,12 @@ from envs.base import GoalEnv
 Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (obs [n, obs], key) -> actions [n, act]
 
 
-def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, steps: int):
-    """Episodes in lockstep: obs `[n, steps + 1, obs]` and actions `[n, steps, act]`."""
+def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, steps: int,
+            reset=None):  # fmt: skip
+    """Episodes in lockstep: obs `[n, steps + 1, obs]` and actions `[n, steps, act]`.
+    `reset` (key -> state) starts each episode; default `env.reset`."""
     reset_key, step_key = jax.random.split(key)
-    state = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
+    state = jax.vmap(reset or env.reset)(jax.random.split(reset_key, num_episodes))
 
     def step(state, key):
         action = policy(state.obs, key)
@@ -26,6 +28,21 @@ def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, ste
     _, (obs, actions) = jax.lax.scan(step, state, jax.random.split(step_key, steps))
     obs = jnp.concatenate([first_obs[:, None], jnp.swapaxes(obs, 0, 1)], axis=1)
     return obs, jnp.swapaxes(actions, 0, 1)
+
+
+def training_reset(env: GoalEnv, grasp_start: jax.Array):
+    """The reset of training episodes: `env.reset`, or where the env can start with its
+    object held (`reset_grasped`), that start in a `grasp_start` share of them (the same
+    goal and object position either way)."""
+    if not hasattr(env, "reset_grasped"):
+        return env.reset
+
+    def reset(key):
+        held = jax.random.uniform(jax.random.fold_in(key, 2)) < grasp_start
+        grasped, plain = env.reset_grasped(key), env.reset(key)
+        return jax.tree.map(lambda a, b: jnp.where(held, a, b), grasped, plain)
+
+    return reset
 
 
 def episode_metrics(env: GoalEnv, obs: jax.Array, threshold: jax.Array, dense=None) -> dict:

@@ -10,7 +10,7 @@ from mjxher.core import normalizer
 from mjxher.core.buffer import EpisodeBuffer, EpisodeBufferState
 from mjxher.core.config import HParams, TrainConfig, hparam_names
 from mjxher.core.relabel import relabelled_episodes, sample_transitions, store_episodes
-from mjxher.core.rollout import episode_metrics, rollout
+from mjxher.core.rollout import episode_metrics, rollout, training_reset
 from mjxher.core.sac import SAC, SACState
 
 
@@ -72,7 +72,8 @@ class Trainer:
         cfg = self.config
         key, rollout_key, store_key, update_key = jax.random.split(state.key, 4)
         policy = lambda obs, k: self.sac.act(state.sac, obs, k)  # noqa: E731
-        obs, actions = rollout(self.env, policy, rollout_key, cfg.episodes, cfg.steps)
+        reset = training_reset(self.env, hp.grasp_start)
+        obs, actions = rollout(self.env, policy, rollout_key, cfg.episodes, cfg.steps, reset)
         buffer = self.store(state.buffer, obs, actions, store_key, hp)
         sac_state = state.sac.replace(
             normalizer=self.updated_normalizer(state.sac, obs, store_key, hp)
