@@ -37,6 +37,20 @@ def test_infinite_and_nan_settings_are_refused(settings, message):
         TrainConfig(**settings).validate()
 
 
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        ({"env": "panda-push", "grasp_start": 0.5}, "panda-push has none"),
+        ({"env": "panda-pick-and-place", "grasp_start": 1.5}, "share of episodes in"),
+        ({"env": "panda-pick-and-place", "grasp_start": float("nan")}, "share of episodes in"),
+    ],
+)
+def test_grasp_start_is_a_share_and_only_where_a_cube_can_be_held(settings, message):
+    with pytest.raises(ConfigError, match=message):
+        TrainConfig(**settings).validate()
+    TrainConfig(env="panda-pick-and-place", grasp_start=1.0).validate()
+
+
 @pytest.mark.parametrize("strategy", ["kfinal", "future", "episode", "random"])
 def test_k_zero_is_refused_where_k_sets_the_relabelling(strategy):
     with pytest.raises(ConfigError, match="relabels nothing"):

@@ -15,7 +15,8 @@ from fresh_process import run_script
 from object_hand import assert_hand_is_reach_hand
 
 from envs.panda import MODEL_PATH as REACH_MODEL_PATH
-from envs.panda_pick_and_place import FINGERS, PandaPickAndPlace
+from envs.panda_pick_and_place import FINGERS, HELD_FINGER, PandaPickAndPlace
+from mjxher.core.rollout import rollout, training_reset
 from tools.object_tasks.episodes import resting_cube_motion, scripted_rollout, start_of
 from tools.object_tasks.pick_and_place import c_episode, one_step_errors, scripted_action
 
@@ -224,3 +225,36 @@ def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
     # solver runs every step and stops at its tolerance by its own path in each
     assert cube[0] < 1e-8 and cube[1] < 1e-6 and cube[2] < 1e-5
     assert hand[2] < 1e-4 and fingers[2] < 1e-5
+
+
+def test_training_reset_starts_the_asked_share_held_with_resets_goal_and_cube(env):
+    keys = jax.random.split(jax.random.PRNGKey(3), 256)
+    plain = jax.jit(jax.vmap(env.reset))(keys).obs
+    for share in (0.0, 0.5, 1.0):
+        obs = np.asarray(jax.jit(jax.vmap(training_reset(env, share)))(keys).obs)
+        held = np.abs(obs[:, WIDTH] - 2 * HELD_FINGER) < 1e-6
+        assert abs(held.mean() - share) < 0.1
+        np.testing.assert_array_equal(obs[~held], plain[~held])  # share 0: env.reset's own
+        # the same goal and the cube over the same spot, held in the air at the grasp site
+        np.testing.assert_array_equal(obs[held][:, GOAL], plain[held][:, GOAL])
+        np.testing.assert_allclose(obs[held][:, OBJECT][:, :2], plain[held][:, OBJECT][:, :2],
+                                   atol=1e-3)  # fmt: skip
+        np.testing.assert_array_equal(obs[held][:, OBJECT], obs[held][:, EE])
+        heights = obs[held][:, OBJECT][:, 2]
+        assert np.all((heights > env.goal_low[2] - 1e-3) & (heights < env.goal_high[2] + 1e-3))
+
+
+@pytest.mark.long
+def test_a_held_start_keeps_the_cube_while_the_fingers_close_and_drops_it_when_they_open(env):
+    """A grasped start is a grasp: closing holds the cube through an episode, opening lets
+    it fall to the table."""
+    key = jax.random.PRNGKey(4)
+    results = {}
+    for grip in (-1.0, 1.0):
+        policy = lambda obs, _k, grip=grip: jnp.zeros((obs.shape[0], 4)).at[:, 3].set(grip)  # noqa: E731
+        obs, _ = rollout(env, policy, key, 32, env.episode_length, training_reset(env, 1.0))
+        results[grip] = np.asarray(obs)
+    held, dropped = results[-1.0], results[1.0]
+    gap = np.linalg.norm(held[:, -1, OBJECT] - held[:, -1, EE], axis=-1)
+    assert np.all(gap < 0.03), gap.max()  # slid down the fingers by 2 cm at most
+    assert np.allclose(dropped[:, -1, OBJECT][:, 2], env.object_size / 2, atol=2e-3)
