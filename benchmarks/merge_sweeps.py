@@ -183,6 +183,7 @@ def merge(part_folders: list[Path], out: Path, print_fn=print) -> dict:
         rows += [{**row, "run": renumbered[row["run"]]} for row in part.rows]
         timings += [{**timing, "part": str(part.folder)} for timing in part.timings]
 
+    rows.sort(key=lambda row: (row["epoch"], row["run"]))  # as a sweep writes them
     summary = summarize_setups(rows)
     by_setup: dict[tuple, list[int]] = {}
     for run in runs:
