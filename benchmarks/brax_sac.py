@@ -1,6 +1,6 @@
 """Peer: brax's own SAC trainer (`brax.training.agents.sac`) on brax's MJX reacher.
 
-python benchmarks/brax_sac.py --num-envs 16 128 1024 --out runs/benchmarks/brax_sac
+python -m benchmarks.brax_sac --num-envs 16 128 1024 --out runs/benchmarks/brax_sac
 
 Settings follow the report where brax allows: 3×256 networks, batch 256, lr 3e-4,
 γ 0.99, τ 0.005, 50-step episodes. Brax updates `grad_updates_per_step` times per

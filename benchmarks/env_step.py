@@ -1,11 +1,11 @@
 """Env-only throughput and latency: one batched step, and a scanned rollout, per batch size.
 
-    python benchmarks/env_step.py --env reacher --batch-sizes 16 1024 65536 \
+    python -m benchmarks.env_step --env reacher --batch-sizes 16 1024 65536 \
         --out runs/benchmarks/env
-    python benchmarks/env_step.py --env panda-push --brax-peer ant --batch-sizes 16 1024
-    python benchmarks/env_step.py --env panda-push panda-slide panda-pick-and-place \
+    python -m benchmarks.env_step --env panda-push --brax-peer ant --batch-sizes 16 1024
+    python -m benchmarks.env_step --env panda-push panda-slide panda-pick-and-place \
         --brax-peer ant --batch-sizes 16 1024 8192
-    python benchmarks/env_step.py --env panda-push --batch-sizes 16 \
+    python -m benchmarks.env_step --env panda-push --batch-sizes 16 \
         --solver ls_iterations=5 iterations=4,ls_iterations=3 --compile-threads 3
 """
 

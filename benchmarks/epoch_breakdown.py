@@ -1,6 +1,6 @@
 """Where an epoch's time goes: rollout, store, relabelling, updates, evaluation.
 
-python benchmarks/epoch_breakdown.py --out runs/benchmarks/epoch_breakdown
+python -m benchmarks.epoch_breakdown --out runs/benchmarks/epoch_breakdown
 
 Each stage of one report epoch is compiled and timed on its own, for one run, from
 the state after a real warm-up epoch (so the buffer holds data). Their sum is set

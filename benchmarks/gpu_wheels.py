@@ -1,7 +1,7 @@
 """The wheels the GPU machine needs to run the tested set, fetched here into ./.whl.
 
-    python benchmarks/gpu_wheels.py          # then carry [".whl"] in each GPU call
-    python benchmarks/gpu_wheels.py --list   # name==version fetched, bare names left
+    python -m benchmarks.gpu_wheels          # then carry [".whl"] in each GPU call
+    python -m benchmarks.gpu_wheels --list   # name==version fetched, bare names left
 
 The lent machine has Python 3.12 with jax 0.11.2's GPU build and its own flax, optax,
 numpy...; it reaches no package index. Every runtime dependency of mjxher is fetched at

@@ -2,8 +2,8 @@
 and its 95% bootstrap confidence interval, by rliable (`pip install -e ".[study]" -c
 constraints.txt`), instead of a mean and a min-max band.
 
-    python benchmarks/intervals.py runs/kstudy-push          # the markdown table
-    python benchmarks/intervals.py runs/kstudy-push --curves curves.png --versus-k k.png
+    python -m benchmarks.intervals runs/kstudy-push          # the markdown table
+    python -m benchmarks.intervals runs/kstudy-push --curves curves.png --versus-k k.png
 
 Per setup (the settings that differ between setups, e.g. strategy and k), of each run:
 (a) its mean success rate over epochs 1 to E and (b) the first epoch at which its success

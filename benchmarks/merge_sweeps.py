@@ -1,8 +1,8 @@
 """One study run as several sweeps (parts), merged into one sweep folder.
 
-    python benchmarks/merge_sweeps.py runs/gpu/kstudy-push-{none,future} --out runs/kstudy-push
-    python benchmarks/sweep_markdown.py runs/kstudy-push       # its tables, as of one sweep
-    python benchmarks/intervals.py runs/kstudy-push            # IQM and bootstrap CIs
+    python -m benchmarks.merge_sweeps runs/gpu/kstudy-push-{none,future} --out runs/kstudy-push
+    python -m benchmarks.sweep_markdown runs/kstudy-push       # its tables, as of one sweep
+    python -m benchmarks.intervals runs/kstudy-push            # IQM and bootstrap CIs
 
 A study that does not fit one session runs in parts (`train.py sweep` per strategy, say);
 this writes the parts as one sweep folder with a sweep's files: results.csv (the runs

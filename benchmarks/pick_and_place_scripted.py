@@ -2,7 +2,7 @@
 on our MJCF, and in panda-gym's own PandaPickAndPlace-v3 (PyBullet), on the tasks of
 tests/test_panda_pick_and_place.py's MJX rollout (the same keys through `sample_task`).
 
-    python benchmarks/pick_and_place_scripted.py --episodes 16 [--panda-gym]
+    python -m benchmarks.pick_and_place_scripted --episodes 16 [--panda-gym]
 
 panda-gym and pybullet are tools, not dependencies: only --panda-gym imports them. Its
 observation is ours in the same order (obs['observation'] then obs['desired_goal']);

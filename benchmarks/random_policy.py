@@ -1,6 +1,6 @@
 """How often uniform random actions reach the goal: the floor any learner starts from.
 
-    python benchmarks/random_policy.py --env panda-reach --episodes 1000
+    python -m benchmarks.random_policy --env panda-reach --episodes 1000
 
 Prints the share of episodes that end within the env's success threshold (what the
 evaluation counts) and the share that pass within it at some step (the episodes in

@@ -29,7 +29,7 @@ if [[ -z ${MJXHER_COMMIT:-} && -e COMMIT ]]; then export MJXHER_COMMIT=$(<COMMIT
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 
 # The set CI tests, but jax's GPU build: the GPU machine's wheels come from
-#   python benchmarks/gpu_wheels.py   (carry .whl; its docstring has the install line)
+#   python -m benchmarks.gpu_wheels   (carry .whl; its docstring has the install line)
 # Each step's versions go to OUT_DIR/versions.json, and what differs from the pins to its
 # first line.
 python - "$out/versions.json" <<'EOF' || exit 1
@@ -106,11 +106,11 @@ case $step in
     # float32-sized tolerance; then with XLA command buffers capturing the solver's loops.
     # (Below 5 line-search steps or 6 Newton iterations push fails in C: BENCHMARKS.md,
     # "Dropped optimisations".)
-    run envstep-push-solver 280 python benchmarks/env_step.py --env panda-push \
+    run envstep-push-solver 280 python -m benchmarks.env_step --env panda-push \
       --batch-sizes 16 --compile-threads 6 --solver ls_iterations=5 tolerance=1e-6 \
       iterations=8,ls_iterations=5 iterations=6,ls_iterations=5 \
       iterations=6,ls_iterations=5,tolerance=1e-6 --out "$out/envstep-push-solver"
-    run envstep-push-solver-1024 180 python benchmarks/env_step.py --env panda-push \
+    run envstep-push-solver-1024 180 python -m benchmarks.env_step --env panda-push \
       --batch-sizes 1024 --compile-threads 4 --solver ls_iterations=5 \
       iterations=6,ls_iterations=5 iterations=6,ls_iterations=5,tolerance=1e-6 \
       --out "$out/envstep-push-solver-1024"
@@ -129,7 +129,7 @@ case $step in
     # root by `mkdir old && git archive a07c00b | tar -x -C old`, so they travel untracked)
     # the same rows of the old model, in a process of its own, after; then one epoch of the
     # push k study (experiments/kstudy_push.toml: 51 runs, compile included, in its log)
-    run envstep-object 300 python benchmarks/env_step.py --env panda-push panda-slide \
+    run envstep-object 300 python -m benchmarks.env_step --env panda-push panda-slide \
       panda-pick-and-place --brax-peer ant --batch-sizes 16 1024 8192 --compile-threads 12 \
       --steps 5 --out "$out/envstep-object"
     if [[ -n ${OLD_TREE:-} ]]; then
@@ -199,47 +199,47 @@ case $step in
   panda-analytic)  # the closed-form Panda's env step, and the experiment
     # above on it (MuJoCo's dynamics of the same MJCF, checked against MuJoCo C)
     # 150 s: on an H100 each size compiles in about 15 s; 90 s ended during the 262,144 envs
-    run envstep-panda-analytic 150 python benchmarks/env_step.py --env panda-reach-analytic \
+    run envstep-panda-analytic 150 python -m benchmarks.env_step --env panda-reach-analytic \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-panda-analytic"
     run panda-analytic 300 python train.py sweep --env panda-reach-analytic \
       --grid strategy=future,none reward=sparse,dense --seeds 5 --no-checkpoint \
       --out-dir "$out" --name panda-analytic ;;
   scaling)  # updates/s, env steps/s and s/epoch against the number of runs, on
     # the closed-form Reacher (the trainer's own throughput), then on MJX's
-    run scaling-analytic 200 python benchmarks/train_throughput.py --base.env reacher-analytic \
+    run scaling-analytic 200 python -m benchmarks.train_throughput --base.env reacher-analytic \
       --runs 1 8 32 128 512 --epochs 1 --compile-threads 5 --out "$out/scaling-analytic"
-    run scaling 330 python benchmarks/train_throughput.py --runs 1 8 32 128 512 --epochs 1 \
+    run scaling 330 python -m benchmarks.train_throughput --runs 1 8 32 128 512 --epochs 1 \
       --compile-threads 5 --out "$out/scaling" ;;
   analytic)  # the closed-form Reacher beside MJX's, and one report run on it
-    run envstep-analytic 90 python benchmarks/env_step.py --env reacher-analytic \
+    run envstep-analytic 90 python -m benchmarks.env_step --env reacher-analytic \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-analytic"
-    run envstep-mjx 150 python benchmarks/env_step.py --env reacher \
+    run envstep-mjx 150 python -m benchmarks.env_step --env reacher \
       --batch-sizes 16 1024 65536 --out "$out/envstep-mjx"
     # one report-protocol run as a user starts it (its TensorBoard folder stays behind)
     run report-analytic 240 python train.py report --env reacher-analytic --no-checkpoint \
       --out-dir "$out" --run-name report-analytic ;;
   envstep)  # env stepping, ours beside brax's reacher, 1k to 256k envs
-    run envstep-reacher 450 python benchmarks/env_step.py --env reacher --brax-peer reacher \
+    run envstep-reacher 450 python -m benchmarks.env_step --env reacher --brax-peer reacher \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/envstep-reacher" ;;
   flags)  # XLA flags against the 16- and 1,024-env Reacher step, one process each
     for variant in default "command-buffers:$COMMAND_BUFFERS" \
       "no-autotune:--xla_gpu_autotune_level=0"; do
       name=${variant%%:*}
       flags=""; [[ $variant == *:* ]] && flags=${variant#*:}
-      XLA_FLAGS="$flags" run "flags-$name" 150 python benchmarks/env_step.py --env reacher \
+      XLA_FLAGS="$flags" run "flags-$name" 150 python -m benchmarks.env_step --env reacher \
         --batch-sizes 16 1024 --out "$out/flags-$name"
     done ;;
   train-flags)  # XLA command buffers around the scans of one closed-form report run
     for variant in default "command-buffers:$COMMAND_BUFFERS"; do
       name=${variant%%:*}
       flags=""; [[ $variant == *:* ]] && flags=${variant#*:}
-      XLA_FLAGS="$flags" run "train-flags-$name" 150 python benchmarks/train_throughput.py \
+      XLA_FLAGS="$flags" run "train-flags-$name" 150 python -m benchmarks.train_throughput \
         --base.env reacher-analytic --runs 1 --epochs 3 --out "$out/train-flags-$name"
     done ;;
   precision)  # 512 closed-form runs with float32 hidden layers (TF32 matmuls on an
     # H100) beside bfloat16 ones; success_mean after two epochs is the learning check
     for dtype in float32 bfloat16; do
-      run "precision-$dtype" 150 python benchmarks/train_throughput.py \
+      run "precision-$dtype" 150 python -m benchmarks.train_throughput \
         --base.env reacher-analytic --base.hidden-dtype $dtype --runs 512 --epochs 1 \
         --out "$out/precision-$dtype"
     done ;;
@@ -249,45 +249,45 @@ case $step in
     # that commit's report run, so that a regression shows within one call
     run report-mjx 180 python train.py report --epochs 2 --no-checkpoint --out-dir "$out" \
       --run-name report-mjx
-    run throughput-mjx 180 python benchmarks/train_throughput.py --runs 1 --epochs 1 \
+    run throughput-mjx 180 python -m benchmarks.train_throughput --runs 1 --epochs 1 \
       --out "$out/throughput-mjx"
     if [[ -f .old/COMMIT ]]; then
       (cd .old && MJXHER_COMMIT=$(cat COMMIT) run report-mjx-old 180 python train.py report \
         --epochs 2 --no-checkpoint --out-dir "$out" --run-name report-mjx-old)
     fi ;;
   kernels)  # kernels and loops per 16-env step
-    run kernels-reacher 120 python benchmarks/step_kernels.py --env reacher --out "$out/kernels-reacher"
-    run kernels-panda 120 python benchmarks/step_kernels.py --env panda-reach --out "$out/kernels-panda" ;;
+    run kernels-reacher 120 python -m benchmarks.step_kernels --env reacher --out "$out/kernels-reacher"
+    run kernels-panda 120 python -m benchmarks.step_kernels --env panda-reach --out "$out/kernels-panda" ;;
   brax-sac)  # one run of ours on both Reachers, then brax's SAC trainer on brax's
     # reacher, in the same call (docs/BENCHMARKS.md has the CPU's figures)
     # On an H200 the MJX run compiled in 109 s; brax's took 122 and 97 s for 16 and 128 envs.
-    run ours-reacher 170 python benchmarks/train_throughput.py --runs 1 --epochs 1 \
+    run ours-reacher 170 python -m benchmarks.train_throughput --runs 1 --epochs 1 \
       --out "$out/ours-reacher"
-    run ours-reacher-analytic 60 python benchmarks/train_throughput.py \
+    run ours-reacher-analytic 60 python -m benchmarks.train_throughput \
       --base.env reacher-analytic --runs 1 --epochs 1 --out "$out/ours-reacher-analytic"
-    run brax-sac 330 python benchmarks/brax_sac.py --num-envs 16 128 1024 --out "$out/brax-sac" ;;
+    run brax-sac 330 python -m benchmarks.brax_sac --num-envs 16 128 1024 --out "$out/brax-sac" ;;
   brax-sac-1024)  # brax's SAC trainer at 1,024 envs alone, which needed more than
     # the 300 s that brax-sac leaves it on an H200
-    run brax-sac-1024 540 python benchmarks/brax_sac.py --num-envs 1024 --out "$out/brax-sac-1024" ;;
+    run brax-sac-1024 540 python -m benchmarks.brax_sac --num-envs 1024 --out "$out/brax-sac-1024" ;;
   breakdown)  # where a report epoch goes, on the closed-form Reacher, then MJX's
-    run breakdown-analytic 150 python benchmarks/epoch_breakdown.py \
+    run breakdown-analytic 150 python -m benchmarks.epoch_breakdown \
       --config.env reacher-analytic --out "$out/breakdown-analytic"
-    run breakdown 300 python benchmarks/epoch_breakdown.py --out "$out/breakdown" ;;
+    run breakdown 300 python -m benchmarks.epoch_breakdown --out "$out/breakdown" ;;
   targets)  # the throughput targets on the closed-form Reacher at one commit, in one call: one
     # report run, the env step beside brax's reacher at every size, 512 bfloat16 runs;
     # then each target's verdict from those files
     run target-report 80 python train.py report --env reacher-analytic --no-checkpoint \
       --out-dir "$out" --run-name target-report
-    run target-envstep 100 python benchmarks/env_step.py --env reacher-analytic --brax-peer reacher \
+    run target-envstep 100 python -m benchmarks.env_step --env reacher-analytic --brax-peer reacher \
       --batch-sizes 16 1024 8192 65536 262144 --out "$out/target-envstep"
-    run target-512-bfloat16 80 python benchmarks/train_throughput.py \
+    run target-512-bfloat16 80 python -m benchmarks.train_throughput \
       --base.env reacher-analytic --base.hidden-dtype bfloat16 --runs 512 --epochs 1 \
       --out "$out/target-512-bfloat16"
-    python benchmarks/targets.py "$out" | tee "$out/targets.md" ;;
+    python -m benchmarks.targets "$out" | tee "$out/targets.md" ;;
   all)
     for each in object-train object-solver object-push object-pick-and-place object-slide \
-      object-envstep push-learned kstudy-push kstudy-slide kstudy-pick-and-place experiments exp-reacher \
-      exp-panda exp-init exp-k kablation panda \
+      object-envstep push-learned object-studies kstudy-push kstudy-slide kstudy-pick-and-place \
+      experiments exp-reacher exp-panda exp-init exp-k kablation panda \
       panda-analytic scaling analytic envstep flags train-flags precision mjx-epoch kernels \
       brax-sac brax-sac-1024 breakdown targets; do
       bash "$0" "$each" "$out"

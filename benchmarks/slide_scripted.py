@@ -2,7 +2,7 @@
 on the tasks of tests/test_panda_slide.py's MJX rollout (the same keys through
 `sample_goal_and_object`): is the task solvable outside MJX too?
 
-    python benchmarks/slide_scripted.py --episodes 16 [--seed 1]
+    python -m benchmarks.slide_scripted --episodes 16 [--seed 1]
 
 About 30 s an episode on a CPU core: each 2 ms step calls the env's JAX control once.
 """

@@ -2,7 +2,7 @@
 Newton iterations per 5 ms step and line-search evaluations per iteration, against the
 MJCF's caps (what MJX, which runs every line-search step under vmap, could cap lower).
 
-    python benchmarks/solver_stats.py --episodes 8 [--solver iterations=4,ls_iterations=3]
+    python -m benchmarks.solver_stats --episodes 8 [--solver iterations=4,ls_iterations=3]
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Vmapped, MJX's solver loop runs until the batch's slowest env is done, so a GPU 
 pays for the maximum over the batch (BENCHMARKS.md). The scripted pusher on 16 envs
 (PRNGKey(0)), float32, with the MJCF's solver options or a --solver variant:
 
-    python benchmarks/solver_trips.py --steps 25 [--solver tolerance=1e-6]
+    python -m benchmarks.solver_trips --steps 25 [--solver tolerance=1e-6]
 """
 
 from __future__ import annotations

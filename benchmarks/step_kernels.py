@@ -6,7 +6,7 @@ made of. Counted per computation: instructions that launch work (fusions, librar
 calls, copies, ...), not those that only name buffers (parameters, tuples, bitcasts);
 a loop's trip counts its body and its condition.
 
-python benchmarks/step_kernels.py --env reacher --batch 16 --out runs/benchmarks/step_kernels
+python -m benchmarks.step_kernels --env reacher --batch 16 --out runs/benchmarks/step_kernels
 """
 
 from __future__ import annotations

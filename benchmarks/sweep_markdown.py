@@ -1,7 +1,7 @@
 """Markdown tables of a finished (or stopped) sweep, for docs/, from the files it wrote.
 
-    python benchmarks/sweep_markdown.py runs/kablation
-    python benchmarks/sweep_markdown.py runs/exp2_reacher_report-*   # one experiment's parts
+    python -m benchmarks.sweep_markdown runs/kablation
+    python -m benchmarks.sweep_markdown runs/exp2_reacher_report-*   # one experiment's parts
 
 Prints three tables: each setup's summary over seeds (final and best success, first
 epoch at 90%), the mean success rate of each setup per epoch, and each compiled

@@ -1,7 +1,7 @@
 """The throughput targets, met or not, read from the files that `reproduce.sh targets` wrote.
 
-    python benchmarks/targets.py OUT_DIR
-    python benchmarks/targets.py OUT_DIR --sweep other/precision-bfloat16.json
+    python -m benchmarks.targets OUT_DIR
+    python -m benchmarks.targets OUT_DIR --sweep other/precision-bfloat16.json
 
 Prints one Markdown row per target: the figure, and whether it meets the target. A
 target whose file is missing (a step that was cut off) is "not measured", never a guess.

@@ -1,6 +1,6 @@
 """Training throughput against the number of vmapped runs R: one sweep program per R.
 
-    python benchmarks/train_throughput.py --runs 1 8 32 128 --epochs 1 --out runs/benchmarks/train
+    python -m benchmarks.train_throughput --runs 1 8 32 128 --epochs 1 --out runs/benchmarks/train
 
 Prints and writes (JSON + Markdown) compile seconds, seconds per epoch, summed
 updates/s and env steps/s, the projected seconds of a 40-epoch report run, and the

@@ -201,12 +201,12 @@ def test_targets_refuses_a_missing_folder(tmp_path):
 
 
 def test_a_benchmark_script_runs_as_the_docs_write_it():
-    """`python benchmarks/env_step.py` from the repo root, no PYTHONPATH: the script's
+    """`python -m benchmarks.env_step` from the repo root, no PYTHONPATH: the script's
     `import benchmarks.common` resolves through the installed package."""
     root = REPRODUCE.parent.parent
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     done = subprocess.run(
-        [sys.executable, "benchmarks/env_step.py", "--help"],
+        [sys.executable, "-m", "benchmarks.env_step", "--help"],
         cwd=root, env=env, capture_output=True, text=True,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr

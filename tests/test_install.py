@@ -41,3 +41,17 @@ def test_no_python_3_12_anywhere_is_refused_with_one_line(tmp_path):
     assert out.returncode == 1
     assert out.stderr.startswith("error: mjxher's tested set needs Python 3.12 (found none)")
     assert len(out.stderr.splitlines()) == 1 and not (tmp_path / ".venv").exists()
+
+
+def test_the_install_adds_only_the_library_and_its_tasks():
+    """`pip install` puts `mjxher` and `envs` on the import path, not the clone's tools/ and
+    benchmarks/ (names other packages use): these run from the clone."""
+    import fnmatch
+    import tomllib
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    include = config["tool"]["setuptools"]["packages"]["find"]["include"]
+    packages = [path.parent.name for path in ROOT.glob("*/__init__.py")]
+    assert {"tools", "benchmarks"} <= set(packages)  # the walk sees the clone's packages
+    installed = {name for name in packages if any(fnmatch.fnmatch(name, p) for p in include)}
+    assert installed == {"mjxher", "envs"}

@@ -132,7 +132,7 @@ def test_a_part_missing_its_files_is_one_error_line(study, tmp_path, missing):
     future = _copy(study, "future", tmp_path / "future")
     (future / missing).unlink()
     done = subprocess.run(
-        [sys.executable, "benchmarks/merge_sweeps.py", str(study / "final"), str(future),
+        [sys.executable, "-m", "benchmarks.merge_sweeps", str(study / "final"), str(future),
          "--out", str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert done.returncode == 2 and done.stdout == ""

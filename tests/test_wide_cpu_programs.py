@@ -5,7 +5,8 @@ its batched Cholesky (MJX's factorizations of M and of the solver's Hessian) spl
 batch over XLA's CPU thread pool and waited for the parts on a worker of that same pool.
 The pinned jaxlib factorizes a batch on the calling thread. These are the push k study's
 widths (8 and 51 runs x 128 episodes), one tiny epoch each, five fresh processes in a
-row; the persistent compile cache makes the four after the first cheap.
+row (-m slow; the long tier runs the wider once); the persistent compile cache makes the
+four after the first cheap.
 """
 
 import subprocess
@@ -17,10 +18,9 @@ TINY_EPOCH = ("--epochs", "1", "--cycles", "1", "--steps", "2", "--updates", "1"
               "--batch-size", "8", "--eval-episodes", "1", "--buffer-capacity", "2048")  # fmt: skip
 
 
-@pytest.mark.long
-@pytest.mark.parametrize("runs", [8, 51])
-def test_a_push_program_of_128_envs_a_run_finishes_five_times_in_a_row(runs, tmp_path):
-    for attempt in range(5):
+def finishes(runs: int, attempts: int, tmp_path) -> None:
+    """A push sweep of `runs` x 128 envs, one tiny epoch, in `attempts` fresh processes."""
+    for attempt in range(attempts):
         name = f"wide-{runs}-{attempt}"
         try:
             out = train_process(
@@ -28,6 +28,17 @@ def test_a_push_program_of_128_envs_a_run_finishes_five_times_in_a_row(runs, tmp
                 *TINY_EPOCH, "--out-dir", tmp_path, "--name", name, "--no-checkpoint",
             )  # fmt: skip
         except subprocess.TimeoutExpired:
-            pytest.fail(f"{runs * 128} envs: attempt {attempt + 1} of 5 did not end in 600 s")
+            pytest.fail(f"{runs * 128} envs: attempt {attempt + 1} of {attempts} did not end")
         assert out.returncode == 0, out.stderr[-2000:]
         assert "done (finished)" in out.stdout
+
+
+@pytest.mark.long
+def test_the_push_studys_width_finishes_on_the_cpu(tmp_path):
+    finishes(51, 1, tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("runs", [8, 51])
+def test_a_push_program_of_128_envs_a_run_finishes_five_times_in_a_row(runs, tmp_path):
+    finishes(runs, 5, tmp_path)

@@ -1,6 +1,6 @@
 """An exported policy in the reference simulators, beside the same policy in our env.
 
-    python tools/gym_transfer.py tests/reference/exported_reacher_epoch1.npz \
+    python -m tools.gym_transfer tests/reference/exported_reacher_epoch1.npz \
         tests/reference/exported_reacher_epoch3.npz --episodes 500 --out transfer.json
 
 Reacher policies run in Gymnasium's own `Reacher-v5` (MuJoCo's C library, float64)

@@ -1,6 +1,6 @@
 """PyBullet's quaternion-to-Euler conversion on fixed quaternions, for the parity test.
 
-    python tools/make_euler_reference.py --out tests/reference/pybullet_euler.npz
+    python -m tools.make_euler_reference --out tests/reference/pybullet_euler.npz
 
 panda-gym reports an object's orientation as `pybullet.getEulerFromQuaternion`;
 `envs.panda_push.euler_from_quaternion` must give the same angles. pybullet is a tool

@@ -1,6 +1,6 @@
 """Reference trajectories of Gymnasium's own Reacher-v5, for the parity tests.
 
-    python tools/make_reacher_reference.py --out tests/reference/reacher_v5_set.npz
+    python -m tools.make_reacher_reference --out tests/reference/reacher_v5_set.npz
 
 Steps `gymnasium.make("Reacher-v5")` (MuJoCo's C library, float64, MuJoCo's default
 solver settings) from `reset(seed=first_seed + i)` under several families of action

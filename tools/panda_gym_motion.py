@@ -1,6 +1,6 @@
 """How far the Panda's end effector moves per step: panda-gym's PandaReach-v3 beside ours.
 
-    python tools/panda_gym_motion.py            # our two Panda envs, and panda-gym's
+    python -m tools.panda_gym_motion            # our two Panda envs, and panda-gym's
 
 For each env, `ee` control:
 (a) saturated actions held from the neutral pose, each axis +1 and -1, for an episode:

@@ -1,6 +1,6 @@
 """An exported Panda policy in panda-gym's PandaReach-v3 (PyBullet) beside our Panda env.
 
-    python tools/panda_gym_transfer.py weak.npz strong.npz --episodes 500
+    python -m tools.panda_gym_transfer weak.npz strong.npz --episodes 500
 
 Each policy (`train.py export`, ee control) acts through the NumPy forward pass of
 `mjxher.trained.policy` in both simulators, every episode for all its 50 steps (PandaReach-v3
