@@ -67,7 +67,7 @@ def main() -> None:
         results["panda_gym"] = panda_gym(goals, cubes, env.episode_length)
     results["c_mujoco"] = c_mujoco(env, goals, cubes)
     for name, distances in results.items():
-        success = np.asarray(distances) < env.threshold
+        success = np.asarray(distances) < env.default_threshold
         air = goals[:, 2] > 0.03
         print(f"{name}: {success.sum()} of {len(success)} ({success.mean():.1%}); goals in "
               f"the air {success[air].sum()} of {air.sum()}")  # fmt: skip

@@ -15,7 +15,7 @@ import json
 import jax
 import tyro
 
-from envs import make_env
+from envs import goals, make_env
 from mjxher.core.rollout import episode_metrics, rollout
 from mjxher.host.provenance import provenance
 
@@ -40,9 +40,11 @@ def random_actions(env):
 def success_rates(env, episodes: int, key: jax.Array) -> dict:
     """Share of random-action episodes ending within the threshold, and passing within it."""
     obs, _ = rollout(env, random_actions(env), key, episodes, env.episode_length)
-    within = env.success(env.achieved_goal(obs[:, 1:]), env.desired_goal(obs[:, 1:]))
+    within = goals.success(
+        env.achieved_goal(obs[:, 1:]), env.desired_goal(obs[:, 1:]), env.default_threshold
+    )
     return {
-        "final_step_success": episode_metrics(env, obs, env.threshold)["success_rate"],
+        "final_step_success": episode_metrics(env, obs, env.default_threshold)["success_rate"],
         "episodes_within_threshold_at_some_step": within.max(axis=1).mean(),
     }
 
@@ -53,7 +55,7 @@ def main(args: Args) -> None:
     rates = measure(env, args.episodes, jax.random.PRNGKey(args.seed))
     result = {
         **provenance(), "env": args.env, "episodes": args.episodes, "seed": args.seed,
-        "threshold": env.threshold, **{name: float(rate) for name, rate in rates.items()},
+        "threshold": env.default_threshold, **{name: float(rate) for name, rate in rates.items()},
     }  # fmt: skip
     print(json.dumps(result, indent=1))
 

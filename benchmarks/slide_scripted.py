@@ -37,7 +37,7 @@ def main() -> None:
         distances.append(float(np.linalg.norm(obs[-1, PUCK] - obs[-1, GOAL])))
         print(f"episode {number + 1}/{args.episodes}: final distance {distances[-1]:.4f} m",
               flush=True)  # fmt: skip
-    success = np.asarray(distances) < env.threshold
+    success = np.asarray(distances) < env.default_threshold
     print(f"C MuJoCo: {success.sum()} of {len(success)} ({success.mean():.1%}); final distance "
           f"median {np.median(distances):.4f} m, 90th percentile "
           f"{np.quantile(distances, 0.9):.4f} m")  # fmt: skip

@@ -55,7 +55,7 @@ def main() -> None:
     print(f"caps: {opt.iterations} Newton iterations, {opt.ls_iterations} line-search steps; "
           f"tolerance {opt.tolerance:g}")  # fmt: skip
     iterations, evaluations, distances = scripted_episodes(env, args.episodes)
-    print(f"scripted success {np.mean(distances < env.threshold):.1%} of {args.episodes}, "
+    print(f"scripted success {np.mean(distances < env.default_threshold):.1%} of {args.episodes}, "
           f"median final distance {np.median(distances):.4f} m")  # fmt: skip
     print(f"{len(iterations)} steps: Newton iterations mean {iterations.mean():.2f}, max "
           f"{iterations.max()}; line-search evaluations per iteration mean "

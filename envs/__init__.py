@@ -8,7 +8,8 @@ import io
 with contextlib.redirect_stdout(io.StringIO()):
     import mujoco.mjx  # noqa: F401
 
-from envs.base import REWARD_TYPES, GoalEnv  # noqa: E402
+from envs.base import GoalEnv  # noqa: E402
+from envs.goals import REWARD_TYPES  # noqa: E402
 from envs.registry import ENV_NAMES, env_class, make_env  # noqa: E402
 
 __all__ = ["ENV_NAMES", "REWARD_TYPES", "GoalEnv", "env_class", "make_env"]

@@ -6,11 +6,10 @@ import abc
 from typing import Literal, get_args
 
 import jax
-import jax.numpy as jnp
 from brax.envs.base import Env
 
-RewardType = Literal["sparse", "dense"]
-REWARD_TYPES = get_args(RewardType)
+from envs import goals
+
 # How a Panda task reads its action: an ee displacement, or joint-angle increments.
 Control = Literal["ee", "joints"]
 CONTROLS = get_args(Control)
@@ -29,20 +28,14 @@ class GoalEnv(Env, abc.ABC):
     """A brax `Env` over MJX with a goal that HER can read and rewrite.
 
     The observation always carries the desired goal, so one array per step is
-    enough to store, relabel and feed the networks. Subclasses set
-    `goal_size`, `episode_length` and `default_threshold` and implement the
-    four goal methods; `reward` and `success` are shared.
+    enough to store, relabel and feed the networks. Subclasses set `goal_size`,
+    `episode_length` and `default_threshold` and implement the three goal methods; an
+    env is built from static settings only (reward and success are `envs.goals`').
     """
 
     goal_size: int
     episode_length: int
-    default_threshold: float
-
-    def __init__(self, reward_type: str = "sparse", threshold: float | None = None):
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
-        self.reward_type = reward_type
-        self.threshold = self.default_threshold if threshold is None else float(threshold)
+    default_threshold: float  # the reference task's success threshold, in metres
 
     @abc.abstractmethod
     def achieved_goal(self, obs: jax.Array) -> jax.Array:
@@ -56,28 +49,17 @@ class GoalEnv(Env, abc.ABC):
     def replace_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
         """`obs` as it would read had the episode's goal been `goal`."""
 
-    def goal_distance(self, achieved: jax.Array, desired: jax.Array) -> jax.Array:
-        return jnp.linalg.norm(achieved - desired, axis=-1)
+    def task_reward(self, achieved: jax.Array, desired: jax.Array) -> jax.Array:
+        """The reference task's own reward (sparse, at its threshold): what a brax `State`
+        of this env carries. Training computes its own from the run's settings
+        (`envs.goals`)."""
+        return goals.reward(achieved, desired, self.default_threshold)
 
-    def success(self, achieved, desired, threshold=None) -> jax.Array:
-        """1.0 where the achieved goal lies within the threshold, else 0.0."""
-        threshold = self.threshold if threshold is None else threshold
-        return (self.goal_distance(achieved, desired) < threshold).astype(jnp.float32)
-
-    def reward(self, achieved, desired, threshold=None, dense=None) -> jax.Array:
-        """Vectorized goal reward: sparse 0/-1 with the threshold, or dense -distance.
-
-        `dense` (a traced bool, one per vmapped run) overrides the env's reward type,
-        so that sparse and dense runs can share one compiled program.
-        """
-        dense = self.reward_type == "dense" if dense is None else dense
-        sparse = self.success(achieved, desired, threshold) - 1.0
-        return jnp.where(dense, -self.goal_distance(achieved, desired), sparse)
-
-    def observation_layout(self, steps: int) -> dict:
+    def observation_layout(self, steps: int, threshold: float) -> dict:
         """What each slice of the observation is, how the goals are read from it, what an
         action does and which reference task it matches, for episodes of `steps` steps
-        (`mjxher.trained.export` writes it beside an exported policy)."""
+        and success within `threshold` (`mjxher.trained.export` writes it beside an
+        exported policy)."""
         raise NotImplementedError(f"{type(self).__name__} describes no observation layout")
 
     @property

@@ -82,8 +82,7 @@ class PandaReach(GoalEnv):
     position_gain = 0.1
     motor_sweeps = 5
 
-    def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
-        super().__init__(reward_type, threshold)
+    def __init__(self, control: str = "ee"):
         if control not in CONTROLS:
             raise ValueError(f"control must be one of {CONTROLS}, got {control!r}")
         self.control = control
@@ -173,7 +172,7 @@ class PandaReach(GoalEnv):
         data = mjx.forward(self.model, data)
         obs = self._observation(data)
         zero = jnp.zeros((), jnp.float32)
-        return State(data, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
+        return State(data, obs, self.task_reward(self.achieved_goal(obs), goal), zero, {})
 
     def _mocap_positions(self, qpos: jax.Array, goal: jax.Array) -> jax.Array:
         """The mocap bodies' positions at rest: the goal's marker alone here."""
@@ -189,7 +188,7 @@ class PandaReach(GoalEnv):
         # A loop, not 20 unrolled steps: same run time, far shorter compile on CPU.
         data = jax.lax.fori_loop(0, self.n_substeps, substep, data)
         obs = self._observation(data)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        reward = self.task_reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
     def _joint_targets(
@@ -307,7 +306,7 @@ class PandaReach(GoalEnv):
         """The observation's parts in order, (name, width, meaning); the goal comes last."""
         return (*EE_PARTS, ("desired_goal", 3, "the goal in world m"))
 
-    def observation_layout(self, steps: int) -> dict:
+    def observation_layout(self, steps: int, threshold: float) -> dict:
         parts = self.observation_parts()
         observed = ", ".join(name for name, _, _ in parts[:-1]).replace("_", " ")
         return {
@@ -321,7 +320,7 @@ class PandaReach(GoalEnv):
             "timestep": float(self.mj_model.opt.timestep),
             "reference": f"panda-gym {self.reference_task}: concatenate obs['observation'] "
             f"({observed}) and obs['desired_goal']",
-            "success": f"|achieved - desired| < {self.threshold} after the last step",
+            "success": f"|achieved - desired| < {threshold} after the last step",
         }
 
     def action_layout(self) -> dict:

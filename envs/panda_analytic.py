@@ -55,7 +55,7 @@ class PandaReachAnalytic(PandaReach):
         arm = ArmState(qpos=qpos, qvel=zeros, ctrl=zeros, goal=goal)
         obs = self._observation_of(arm.qpos, arm.qvel, goal)
         zero = jnp.zeros((), jnp.float32)
-        return State(arm, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
+        return State(arm, obs, self.task_reward(self.achieved_goal(obs), goal), zero, {})
 
     def step(self, state: State, action: jax.Array) -> State:
         arm = state.pipeline_state
@@ -67,7 +67,7 @@ class PandaReachAnalytic(PandaReach):
         q, v, ctrl = jax.lax.fori_loop(0, self.n_substeps, substep, (arm.qpos, arm.qvel, arm.ctrl))
         arm = arm.replace(qpos=q, qvel=v, ctrl=ctrl)
         obs = self._observation_of(q, v, arm.goal)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        reward = self.task_reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=arm, obs=obs, reward=reward)
 
     def _arm_substep(self, q: jax.Array, v: jax.Array, target: jax.Array):

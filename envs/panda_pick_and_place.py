@@ -53,8 +53,8 @@ class PandaPickAndPlace(PandaPush):
     model_path = MODEL_PATH
     reference_task = "PandaPickAndPlace-v3"
 
-    def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
-        super().__init__(reward_type, threshold, control)
+    def __init__(self, control: str = "ee"):
+        super().__init__(control)
         m = self.mj_model
         fingers = [m.joint(name).id for name in ("finger1", "finger2")]
         assert list(m.jnt_qposadr[fingers]) == list(range(FINGERS.start, FINGERS.stop))

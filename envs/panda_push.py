@@ -84,9 +84,9 @@ class PandaPush(PandaReachAnalytic):
     achieved_part = "object_position"
     frame_skip = 8  # MuJoCo steps of the model's 5 ms an env step (n_substeps: the arm's 2 ms)
 
-    def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
+    def __init__(self, control: str = "ee"):
         # PandaReach builds the closed-form arm (and its IK chain) from panda.xml.
-        super().__init__(reward_type, threshold, control)
+        super().__init__(control)
         self.mj_model = mujoco.MjModel.from_xml_path(str(self.model_path))
         self.model = mjx.put_model(self.mj_model)
         m = self.mj_model
@@ -155,7 +155,7 @@ class PandaPush(PandaReachAnalytic):
         data = mjx.forward(self.model, data)
         obs = self._observation(data)
         zero = jnp.zeros((), jnp.float32)
-        return State(data, obs, self.reward(self.achieved_goal(obs), goal), zero, {})
+        return State(data, obs, self.task_reward(self.achieved_goal(obs), goal), zero, {})
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state
@@ -166,7 +166,7 @@ class PandaPush(PandaReachAnalytic):
 
         data = jax.lax.fori_loop(0, self.frame_skip, substep, data.replace(userdata=userdata))
         obs = self._observation(data)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        reward = self.task_reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
     def _plan(self, qpos, qvel, userdata, action):
@@ -238,6 +238,6 @@ class PandaPush(PandaReachAnalytic):
     def observation_parts(self) -> tuple[tuple[str, int, str], ...]:
         return (*EE_PARTS, *OBJECT_PARTS, OBJECT_GOAL_PART)
 
-    def observation_layout(self, steps: int) -> dict:
-        layout = super().observation_layout(steps)
+    def observation_layout(self, steps: int, threshold: float) -> dict:
+        layout = super().observation_layout(steps, threshold)
         return {**layout, "substeps": self.frame_skip}

@@ -47,8 +47,8 @@ class PandaSlide(PandaPush):
     model_path = MODEL_PATH
     reference_task = "PandaSlide-v3"
 
-    def __init__(self, reward_type: str = "sparse", threshold: float | None = None, control="ee"):
-        super().__init__(reward_type, threshold, control)
+    def __init__(self, control: str = "ee"):
+        super().__init__(control)
         self._object_body = self.mj_model.body("object").id
         self._object_mass = float(self.mj_model.body_mass[self._object_body])
         self._object_inertia = jnp.asarray(self.mj_model.body_inertia[self._object_body])

@@ -37,8 +37,7 @@ class Reacher(GoalEnv):
     frame_skip = 2
     target_radius = 0.2
 
-    def __init__(self, reward_type: str = "sparse", threshold: float | None = None):
-        super().__init__(reward_type, threshold)
+    def __init__(self):
         # The MJCF's solver settings (no warm start, 1 Newton iteration, no
         # line-search steps) give MJX a step without loops, exact in float32 too.
         self.mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
@@ -77,7 +76,7 @@ class Reacher(GoalEnv):
         obs = self._observation(data)
         zero = jnp.zeros((), qpos.dtype)
         return State(
-            data, obs, self.reward(self.achieved_goal(obs), self.desired_goal(obs)), zero, {}
+            data, obs, self.task_reward(self.achieved_goal(obs), self.desired_goal(obs)), zero, {}
         )
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -85,7 +84,7 @@ class Reacher(GoalEnv):
         for _ in range(self.frame_skip):  # unrolled: no loop overhead on the device
             data = mjx.step(self.model, data)
         obs = self._observation(data)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        reward = self.task_reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=data, obs=obs, reward=reward)
 
     def _observation(self, data: mjx.Data) -> jax.Array:
@@ -112,7 +111,7 @@ class Reacher(GoalEnv):
         fingertip = self.achieved_goal(obs)
         return jnp.concatenate([obs[..., :4], goal, obs[..., 6:8], fingertip - goal], axis=-1)
 
-    def observation_layout(self, steps: int) -> dict:
+    def observation_layout(self, steps: int, threshold: float) -> dict:
         gear = [float(g) for g in self.mj_model.actuator_gear[:, 0]]
         return {
             "observation": layout_slices(OBSERVATION_PARTS),
@@ -129,5 +128,5 @@ class Reacher(GoalEnv):
             "frame_skip": self.frame_skip,
             "timestep": float(self.mj_model.opt.timestep),
             "reference": "Gymnasium Reacher-v5 (MuJoCo): its 10-D observation as is",
-            "success": f"|achieved - desired| < {self.threshold} after the last step",
+            "success": f"|achieved - desired| < {threshold} after the last step",
         }

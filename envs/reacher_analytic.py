@@ -147,8 +147,8 @@ class ReacherAnalytic(Reacher):
     exactly (one scalar constraint), integrated with MuJoCo's RK4.
     """
 
-    def __init__(self, reward_type: str = "sparse", threshold: float | None = None):
-        super().__init__(reward_type, threshold)
+    def __init__(self):
+        super().__init__()
         self.arm = ArmParameters.from_model(self.mj_model)
 
     @property
@@ -158,7 +158,7 @@ class ReacherAnalytic(Reacher):
     def reset_to(self, qpos: jax.Array, qvel: jax.Array) -> State:
         arm = ArmState(qpos=qpos, qvel=qvel, tip=self._tip(qpos[:2]))
         obs = self._observation(arm)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        reward = self.task_reward(self.achieved_goal(obs), self.desired_goal(obs))
         return State(arm, obs, reward, jnp.zeros((), qpos.dtype), {})
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -174,7 +174,7 @@ class ReacherAnalytic(Reacher):
             qpos=arm.qpos.at[:2].set(q), qvel=arm.qvel.at[:2].set(v), tip=self._tip(q_last_stage)
         )
         obs = self._observation(arm)
-        reward = self.reward(self.achieved_goal(obs), self.desired_goal(obs))
+        reward = self.task_reward(self.achieved_goal(obs), self.desired_goal(obs))
         return state.replace(pipeline_state=arm, obs=obs, reward=reward)
 
     def _rk4(self, q, v, torque):

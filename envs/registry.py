@@ -68,12 +68,8 @@ def env_class(name: str) -> type[GoalEnv]:
     return _FACTORIES[name]()
 
 
-def make_env(
-    name: str, reward_type: str = "sparse", threshold: float | None = None, control: str = "ee"
-) -> GoalEnv:
-    """Build the env called `name` with its reward type, success threshold and control.
-
-    `control` (`ee` or `joints`) applies to Panda; the Reacher's actions are torques.
-    """
+def make_env(name: str, control: str = "ee") -> GoalEnv:
+    """Build the env called `name` with its control (`ee` or `joints`: Panda's; the
+    Reacher's actions are torques). Reward and success are the run's (`envs.goals`)."""
     kwargs = {"control": control} if name.startswith("panda") else {}
-    return env_class(name)(reward_type=reward_type, threshold=threshold, **kwargs)
+    return env_class(name)(**kwargs)

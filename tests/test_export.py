@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from envs import goals
 from mjxher.core import normalizer
 from mjxher.core.config import TrainConfig
 from mjxher.core.sac import SAC, SACState
@@ -107,7 +108,9 @@ def test_layout_reads_the_goals_as_the_env_does(env, control, action_size):
     obs = np.random.default_rng(2).normal(0, 0.3, (64, size)).astype(np.float32)
     np.testing.assert_allclose(policy.desired_goal(obs), task.desired_goal(obs))
     np.testing.assert_allclose(policy.achieved_goal(obs), task.achieved_goal(obs), atol=1e-7)
-    success = np.asarray(task.success(task.achieved_goal(obs), task.desired_goal(obs)))
+    success = np.asarray(
+        goals.success(task.achieved_goal(obs), task.desired_goal(obs), config.resolved_threshold)
+    )
     np.testing.assert_array_equal(policy.success(obs), success.astype(bool))
 
 

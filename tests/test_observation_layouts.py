@@ -21,7 +21,7 @@ def _env(observation_size: int, layout: dict | None = None):
     if layout is None:
         env.observation_layout = types.MethodType(GoalEnv.observation_layout, env)
     else:
-        env.observation_layout = lambda steps: layout
+        env.observation_layout = lambda steps, threshold: layout
     return env
 
 

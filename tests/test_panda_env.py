@@ -11,6 +11,7 @@ from fresh_process import run_script
 from mujoco import mjx
 from panda_gym_reference import panda_gym_motion
 
+from envs import goals
 from envs.panda import NEUTRAL, PandaReach
 from envs.panda_analytic import PandaReachAnalytic
 
@@ -190,7 +191,7 @@ def test_scripted_policy_reaches_the_goal():
 
         state, _ = jax.lax.scan(body, state, None, length=env.episode_length)
         obs = state.obs
-        return env.success(env.achieved_goal(obs), env.desired_goal(obs)), state.reward
+        return goals.success(env.achieved_goal(obs), env.desired_goal(obs), 0.05), state.reward
 
     episodes = 1000
     success, reward = final_success(jax.random.split(jax.random.PRNGKey(2), episodes))
@@ -211,16 +212,17 @@ def test_goal_interface_and_reward(env, env_class, start):
     np.testing.assert_array_equal(
         env.replace_goal(batch, jnp.stack([goal, goal]))[:, 6:], [goal] * 2
     )
-    assert float(start.reward) == float(env.reward(obs[:3], obs[6:9]))
+    # a state's reward is panda-gym's own: sparse at 0.05 m
+    assert env.default_threshold == 0.05
+    assert float(start.reward) == float(goals.reward(obs[:3], obs[6:9], 0.05))
 
     achieved = jnp.zeros(3)
     near, far = jnp.array([0.03, 0.0, 0.0]), jnp.array([0.0, 0.06, 0.0])
-    assert float(env.reward(achieved, near)) == 0.0
-    assert float(env.reward(achieved, far)) == -1.0
-    assert float(env.reward(achieved, near, threshold=0.02)) == -1.0
-    dense = env_class(reward_type="dense")
-    np.testing.assert_allclose(dense.reward(achieved, jnp.stack([near, far])), [-0.03, -0.06])
-    assert env_class(threshold=0.02).threshold == 0.02
+    assert float(env.task_reward(achieved, near)) == 0.0
+    assert float(env.task_reward(achieved, far)) == -1.0
+    assert float(goals.reward(achieved, near, 0.02)) == -1.0
+    dense = goals.reward(achieved, jnp.stack([near, far]), 0.05, dense=True)
+    np.testing.assert_allclose(dense, [-0.03, -0.06])
     with pytest.raises(ValueError):
         env_class(control="torque")
 

@@ -14,6 +14,7 @@ import pytest
 from fresh_process import run_script
 from object_hand import assert_hand_is_reach_hand
 
+from envs import goals
 from envs.panda import MODEL_PATH as REACH_MODEL_PATH
 from envs.panda_pick_and_place import FINGERS, HELD_FINGER, PandaPickAndPlace
 from mjxher.core.rollout import rollout, training_reset
@@ -139,11 +140,11 @@ def test_goal_interface(env, scripted):
     np.testing.assert_array_equal(env.achieved_goal(relabelled), obs[:, OBJECT])
     np.testing.assert_array_equal(relabelled[:, :19], obs[:, :19])
     at_goal = env.replace_goal(obs, obs[:, OBJECT] + 0.04 * jnp.array([0.0, 0.0, 1.0]))
-    reward = env.reward(env.achieved_goal(at_goal), env.desired_goal(at_goal))
+    reward = env.task_reward(env.achieved_goal(at_goal), env.desired_goal(at_goal))
     np.testing.assert_array_equal(reward, 0.0)  # 0.04 < 0.05
     far = env.replace_goal(obs, obs[:, OBJECT] + 0.06)
-    np.testing.assert_array_equal(env.reward(far[:, OBJECT], far[:, GOAL]), -1.0)
-    dense = env.reward(far[:, OBJECT], far[:, GOAL], dense=True)
+    np.testing.assert_array_equal(env.task_reward(far[:, OBJECT], far[:, GOAL]), -1.0)
+    dense = goals.reward(far[:, OBJECT], far[:, GOAL], env.default_threshold, dense=True)
     np.testing.assert_allclose(dense, -0.06 * np.sqrt(3), rtol=1e-5)
 
 

@@ -15,6 +15,7 @@ import pytest
 from fresh_process import run_script
 from object_hand import assert_hand_is_reach_hand
 
+from envs import goals
 from envs.panda_push import FINGERTIPS, PandaPush, euler_from_quaternion
 from tools.object_tasks.episodes import resting_cube_motion, scripted_rollout, start_of
 from tools.object_tasks.push import c_scripted_states, one_step_errors, scripted_action
@@ -112,11 +113,11 @@ def test_goal_interface(env, resets):
     np.testing.assert_array_equal(env.achieved_goal(relabelled), obs[:, OBJECT])
     np.testing.assert_array_equal(relabelled[:, :18], obs[:, :18])
     at_goal = env.replace_goal(obs, obs[:, OBJECT] + 0.04 * jnp.array([1.0, 0.0, 0.0]))
-    reward = env.reward(env.achieved_goal(at_goal), env.desired_goal(at_goal))
+    reward = env.task_reward(env.achieved_goal(at_goal), env.desired_goal(at_goal))
     np.testing.assert_array_equal(reward, 0.0)  # 0.04 < 0.05
     far = env.replace_goal(obs, obs[:, OBJECT] + 0.06)
-    np.testing.assert_array_equal(env.reward(far[:, OBJECT], far[:, 18:21]), -1.0)
-    dense = env.reward(far[:, OBJECT], far[:, 18:21], dense=True)
+    np.testing.assert_array_equal(env.task_reward(far[:, OBJECT], far[:, 18:21]), -1.0)
+    dense = goals.reward(far[:, OBJECT], far[:, 18:21], env.default_threshold, dense=True)
     np.testing.assert_allclose(dense, -0.06 * np.sqrt(3), rtol=1e-5)
 
 

@@ -107,9 +107,9 @@ def test_goal_interface(env, scripted):
     np.testing.assert_array_equal(env.achieved_goal(relabelled), obs[:, PUCK])
     np.testing.assert_array_equal(relabelled[:, :18], obs[:, :18])
     near = env.replace_goal(obs, obs[:, PUCK] + jnp.array([0.045, 0.0, 0.015]))
-    np.testing.assert_array_equal(env.reward(near[:, PUCK], near[:, GOAL]), 0.0)  # 4.74 cm
+    np.testing.assert_array_equal(env.task_reward(near[:, PUCK], near[:, GOAL]), 0.0)  # 4.74 cm
     far = env.replace_goal(obs, obs[:, PUCK] + jnp.array([0.048, 0.0, 0.015]))
-    np.testing.assert_array_equal(env.reward(far[:, PUCK], far[:, GOAL]), -1.0)  # 5.03 cm
+    np.testing.assert_array_equal(env.task_reward(far[:, PUCK], far[:, GOAL]), -1.0)  # 5.03 cm
 
 
 def test_scripted_striker_solves_the_task(scripted):

@@ -8,6 +8,7 @@ import pytest
 from fresh_process import run_script
 from reacher_reference import EPISODES, REFERENCES, load_references
 
+from envs import goals
 from envs.reacher import MODEL_PATH
 
 PARITY_SCRIPT = """
@@ -249,25 +250,24 @@ def test_goal_interface_follows_listing_2(reacher):
 def test_rewards(reacher):
     achieved = jnp.array([[0.0, 0.0], [0.0, 0.0]])
     desired = jnp.array([[0.01, 0.0], [0.02, 0.0]])
-    np.testing.assert_array_equal(reacher.reward(achieved, desired), [0.0, -1.0])
-    np.testing.assert_array_equal(reacher.reward(achieved, desired, 0.05), [0.0, 0.0])
-    from envs import make_env
-
-    dense = make_env("reacher", reward_type="dense")
-    np.testing.assert_allclose(dense.reward(achieved, desired), [-0.01, -0.02])
-    # a traced flag (one per vmapped run) picks the reward whatever the env's type
+    np.testing.assert_array_equal(reacher.task_reward(achieved, desired), [0.0, -1.0])
+    np.testing.assert_array_equal(goals.reward(achieved, desired, 0.015), [0.0, -1.0])
+    np.testing.assert_array_equal(goals.reward(achieved, desired, 0.05), [0.0, 0.0])
+    dense = goals.reward(achieved, desired, 0.015, dense=True)
+    np.testing.assert_allclose(dense, [-0.01, -0.02])
+    # a traced flag (one per vmapped run) picks the reward
     flags = jnp.array([True, False])
-    traced = jax.vmap(reacher.reward, (0, 0, None, 0))(achieved, desired, 0.015, flags)
+    traced = jax.vmap(goals.reward, (0, 0, None, 0))(achieved, desired, 0.015, flags)
     np.testing.assert_allclose(traced, [-0.01, -1.0])
 
 
-def test_unknown_env_and_reward_are_refused():
+def test_unknown_env_is_refused_and_an_env_takes_no_training_settings():
     from envs import make_env
 
     with pytest.raises(ValueError, match="unknown env"):
         make_env("hopper")
-    with pytest.raises(ValueError, match="reward_type"):
-        make_env("reacher", reward_type="shaped")
+    with pytest.raises(TypeError):  # reward and threshold are the run's (envs.goals)
+        make_env("reacher", reward_type="dense")
 
 
 def test_mjx_step_has_no_solver_loop(reacher):

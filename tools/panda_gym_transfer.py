@@ -188,7 +188,7 @@ def our_interface(env) -> dict:
         "episode_steps": int(env.episode_length),
         "goal_low": list(env.goal_low),
         "goal_high": list(env.goal_high),
-        "threshold": float(env.threshold),
+        "threshold": float(env.default_threshold),
         "base_position": env.mj_model.body("link0").pos.tolist(),
         "neutral_joints": list(NEUTRAL),
     }
@@ -456,7 +456,7 @@ def main(args: Args, print_fn=print) -> int:
     from envs import make_env
     from mjxher.host.provenance import provenance, versions
 
-    env = make_env(args.ours_env, control="ee", threshold=policies[0].layout["threshold"])
+    env = make_env(args.ours_env, control="ee")
     sim = PandaGym(policies[0].layout["threshold"])
     try:
         theirs, ours = sim.interface(), our_interface(env)

@@ -23,7 +23,8 @@ import jax.numpy as jnp
 import tyro
 
 from envs import ENV_NAMES, env_class, make_env
-from envs.base import CONTROLS, REWARD_TYPES, Control, RewardType
+from envs.base import CONTROLS, Control
+from envs.goals import REWARD_TYPES, RewardType
 from mjxher.core import her
 from mjxher.core.her import RELABEL_MODES, RelabelMode
 
@@ -274,9 +275,7 @@ class TrainConfig:
         return self.relabelling().copies
 
     def make_env(self):
-        return make_env(
-            self.env, reward_type=self.reward, threshold=self.threshold, control=self.control
-        )
+        return make_env(self.env, control=self.control)
 
     @property
     def resolved_threshold(self) -> float:

@@ -6,6 +6,7 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
+from envs import goals
 from envs.base import GoalEnv
 from mjxher.core import her
 from mjxher.core.buffer import EpisodeBuffer, EpisodeBufferState
@@ -82,7 +83,7 @@ def sample_transitions(
     strategy: jax.Array,
     k: jax.Array,
     threshold: jax.Array,
-    dense: jax.Array | None = None,
+    dense: jax.Array | bool = False,
 ) -> Transition:
     """A uniform batch of stored transitions, relabelled and with recomputed rewards."""
     index_key, relabel_key, time_key, episode_key = jax.random.split(key, 4)
@@ -100,7 +101,7 @@ def sample_transitions(
             env, state, time_key, episode_key, strategy, episode, t, buffer.episode_length
         )
         goal = jnp.where(relabelled[:, None], hindsight, goal)
-    reward = env.reward(env.achieved_goal(next_obs), goal, threshold, dense)
+    reward = goals.reward(env.achieved_goal(next_obs), goal, threshold, dense)
     return Transition(
         obs=env.replace_goal(obs, goal),
         action=state.actions[episode, t],

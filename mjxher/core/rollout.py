@@ -7,6 +7,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
+from envs import goals
 from envs.base import GoalEnv
 
 Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (obs [n, obs], key) -> actions [n, act]
@@ -45,13 +46,13 @@ def training_reset(env: GoalEnv, grasp_start: jax.Array):
     return reset
 
 
-def episode_metrics(env: GoalEnv, obs: jax.Array, threshold: jax.Array, dense=None) -> dict:
+def episode_metrics(env: GoalEnv, obs: jax.Array, threshold: jax.Array, dense=False) -> dict:
     """Success (final step within the threshold), return and final distance of episodes."""
     achieved, desired = env.achieved_goal(obs[:, 1:]), env.desired_goal(obs[:, 1:])
-    rewards = env.reward(achieved, desired, threshold, dense)
-    final_success = env.success(achieved[:, -1], desired[:, -1], threshold)
+    rewards = goals.reward(achieved, desired, threshold, dense)
+    final_success = goals.success(achieved[:, -1], desired[:, -1], threshold)
     return {
         "success_rate": final_success.mean(),
         "return": rewards.sum(axis=1).mean(),
-        "final_distance": env.goal_distance(achieved[:, -1], desired[:, -1]).mean(),
+        "final_distance": goals.goal_distance(achieved[:, -1], desired[:, -1]).mean(),
     }

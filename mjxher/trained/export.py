@@ -24,7 +24,7 @@ def observation_layout(config: TrainConfig, env) -> dict:
     """The named observation slices, goals, action and reference task of `config`'s env,
     as the env describes them (`GoalEnv.observation_layout`)."""
     try:
-        layout = env.observation_layout(config.steps)
+        layout = env.observation_layout(config.steps, config.resolved_threshold)
     except NotImplementedError:
         raise ConfigError(f"no observation layout is known for env {config.env!r}") from None
     covered = layout["observation"][-1]["slice"][1]
