@@ -26,6 +26,7 @@ from benchmarks.common import (
     write_results,
 )
 from envs import make_env
+from mjxher.core.rollout import rollout_from
 from mjxher.host.provenance import provenance
 
 
@@ -57,15 +58,16 @@ class Args:
 
 
 def make_rollout(env, batch: int, steps: int):
+    """The timed program: `steps` uniform random actions from `batch` resets, nothing
+    recorded (the final observations returned, so that no step is left out)."""
+
+    def random_actions(obs, key):
+        return jax.random.uniform(key, (batch, env.action_size), minval=-1, maxval=1)
+
     def rollout(key):
         state = jax.vmap(env.reset)(jax.random.split(key, batch))
-
-        def step(state, key):
-            action = jax.random.uniform(key, (batch, env.action_size), minval=-1, maxval=1)
-            return jax.vmap(env.step)(state, action), None
-
-        state, _ = jax.lax.scan(step, state, jax.random.split(key, steps))
-        return state.obs
+        keys = jax.random.split(key, steps)
+        return rollout_from(env, random_actions, state, keys, record=lambda state: ())[0].obs
 
     return jax.jit(rollout)
 

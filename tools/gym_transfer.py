@@ -31,6 +31,7 @@ import numpy as np
 import tyro
 
 from mjxher.trained.policy import NumpyPolicy
+from tools.transfer import PandaGym, policy_episodes
 
 
 class SparseGoalReacher(gymnasium.Wrapper):
@@ -59,40 +60,6 @@ class SparseGoalReacher(gymnasium.Wrapper):
         return base._get_obs()
 
 
-class PandaGymReach:
-    """panda-gym's PandaReach-v3 (ee control) with our observation vector: its
-    `observation` (ee position, ee velocity) followed by its `desired_goal`. Episodes
-    run for all their steps (v3 would end at the first success)."""
-
-    def __init__(self, threshold: float = 0.05):
-        import panda_gym  # noqa: F401  (registers the envs)
-
-        self.env = gymnasium.make("PandaReach-v3", control_type="ee", reward_type="sparse")
-        self.base = self.env.unwrapped
-        self.base.task.distance_threshold = threshold
-
-    @staticmethod
-    def _vector(obs: dict) -> np.ndarray:
-        return np.concatenate([obs["observation"], obs["desired_goal"]])
-
-    def reset(self, seed: int | None = None) -> np.ndarray:
-        return self._vector(self.env.reset(seed=seed)[0])
-
-    def reset_to(self, goal: np.ndarray) -> np.ndarray:
-        """Start an episode at the neutral pose with this goal."""
-        self.env.reset()
-        goal = np.asarray(goal, np.float64)
-        self.base.task.goal = goal
-        self.base.sim.set_base_pose("target", goal, np.array([0.0, 0.0, 0.0, 1.0]))
-        return self._vector(self.base._get_obs())
-
-    def step(self, action: np.ndarray) -> np.ndarray:
-        return self._vector(self.base.step(np.asarray(action, np.float32))[0])
-
-    def close(self) -> None:
-        self.env.close()
-
-
 def _reference(policy: NumpyPolicy):
     env = policy.layout["env"]
     if env.startswith("reacher"):
@@ -101,7 +68,7 @@ def _reference(policy: NumpyPolicy):
         if policy.layout["action"].get("control") != "ee":
             raise ValueError("panda-gym's PandaReach-v3 takes ee actions; this policy's are "
                              f"{policy.layout['action'].get('control')}")  # fmt: skip
-        return PandaGymReach(policy.layout["threshold"])
+        return PandaGym(policy.layout["threshold"])
     raise ValueError(f"no reference simulator for env {env!r}")
 
 
@@ -111,8 +78,8 @@ def reference_episodes(policy: NumpyPolicy, starts=None, episodes: int = 0, seed
     sim, steps = _reference(policy), policy.layout["episode_steps"]
     count = len(starts[0]) if starts is not None else episodes
     out = np.zeros((count, steps + 1, policy.observation_size))
-    # Gymnasium's reset and step return tuples led by the observation; PandaGymReach the
-    # observation vector alone.
+    # Gymnasium's reset and step return tuples led by the observation; PandaGym the observation
+    # vector alone.
     observation = lambda out: out[0] if isinstance(out, tuple) else out  # noqa: E731
     for episode in range(count):
         if starts is not None:
@@ -129,32 +96,27 @@ def reference_episodes(policy: NumpyPolicy, starts=None, episodes: int = 0, seed
 
 @functools.cache
 def _compiled_env(env_name: str, control: str):
-    """Our env and its batched reset and step, compiled once for every policy of a run."""
+    """Our env and its batched reset, compiled once for every policy of a run."""
     import jax
 
     from envs import make_env
 
     env = make_env(env_name, control=control)
-    return env, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
+    return env, jax.jit(jax.vmap(env.reset))
 
 
 def our_episodes(policy: NumpyPolicy, env_name: str, episodes: int, seed: int):
     """Start states drawn by our env's reset, and the policy's observations from them."""
     import jax
-    import jax.numpy as jnp
 
     control = policy.layout["action"].get("control", "ee")
-    env, reset, step = _compiled_env(env_name, control)
+    env, reset = _compiled_env(env_name, control)
     state = reset(jax.random.split(jax.random.PRNGKey(seed), episodes))
     if env_name.startswith("reacher"):
         starts = (state.pipeline_state.qpos, state.pipeline_state.qvel)
     else:
         starts = (env.desired_goal(state.obs),)
-    obs = [np.asarray(state.obs)]
-    for _ in range(policy.layout["episode_steps"]):
-        state = step(state, jnp.asarray(policy(obs[-1])))
-        obs.append(np.asarray(state.obs))
-    return tuple(np.asarray(part) for part in starts), np.stack(obs, axis=1)
+    return tuple(np.asarray(part) for part in starts), policy_episodes(env, policy, state)
 
 
 def final_distance(policy: NumpyPolicy, obs: np.ndarray) -> np.ndarray:

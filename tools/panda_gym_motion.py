@@ -34,7 +34,9 @@ import numpy as np
 import tyro
 
 from envs import make_env
+from mjxher.core.rollout import rollout_from
 from mjxher.host.provenance import ROOT, provenance, versions
+from tools.transfer import PandaGym
 
 ENVS = ("panda-reach", "panda-reach-analytic")
 # The six saturated actions of (a): +x, -x, +y, -y, +z, -z.
@@ -122,15 +124,16 @@ def _ee_rollout(env, start, actions, scripted=False):
     (with `scripted`, clip((goal - ee) / 0.05, -1, 1) instead), and the fingers' table
     clearance after each step `[batch, steps]`."""
 
-    def body(state, action):
+    def policy(obs, action):
         if scripted:
-            obs = state.obs
-            action = jnp.clip((env.desired_goal(obs) - env.achieved_goal(obs)) / EE_STEP, -1, 1)
-        state = jax.vmap(env.step)(state, action)
-        return state, (state.obs[:, :3], env.table_clearance(state.pipeline_state.qpos))
+            return jnp.clip((env.desired_goal(obs) - env.achieved_goal(obs)) / EE_STEP, -1, 1)
+        return action
 
-    _, (ee, clearance) = jax.lax.scan(body, start, actions)
-    return jnp.concatenate([start.obs[None, :, :3], ee]).transpose(1, 0, 2), clearance.T
+    def record(state):
+        return state.obs[:, :3], env.table_clearance(state.pipeline_state.qpos)
+
+    _, (ee, clearance), _ = rollout_from(env, policy, start, actions, record)
+    return ee, clearance[:, 1:]
 
 
 def measure_ours(env, args: Args) -> dict:
@@ -208,10 +211,8 @@ def replay(env, record: dict) -> dict:
 
 def measure_panda_gym(args: Args) -> tuple[dict, dict]:
     """panda-gym's (a) and (b), and the states of its first replay episodes for (c)."""
-    import gymnasium as gym
-    import panda_gym  # noqa: F401  (registers PandaReach-v3)
-
-    env = gym.make("PandaReach-v3").unwrapped  # no TimeLimit: we count the steps ourselves
+    sim = PandaGym()
+    env = sim.base  # no TimeLimit: we count the steps ourselves
     robot, client = env.robot, env.sim.physics_client
     body = env.sim._bodies_idx[robot.body_name]
 
@@ -240,13 +241,14 @@ def measure_panda_gym(args: Args) -> tuple[dict, dict]:
     ee = np.stack(
         [episode(i, a, record if i < args.replay_episodes else None) for i, a in enumerate(actions)]
     )
-    env.close()
+    sim.close()
     result = {"saturated": saturated_summary(saturated), "random": motion_summary(ee, actions)}
     return result, {name: np.array(values) for name, values in record.items()}
 
 
 PANDA_SOURCES = ("envs/panda.py", "envs/panda_analytic.py", "envs/arm.py", "envs/clamping.py",
-                 "envs/assets/panda.xml", "tools/panda_gym_motion.py")  # fmt: skip
+                 "envs/assets/panda.xml", "mjxher/core/rollout.py", "tools/panda_gym_motion.py",
+                 "tools/transfer.py")  # fmt: skip
 
 
 def panda_sources_clean() -> bool | None:

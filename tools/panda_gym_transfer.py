@@ -29,8 +29,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import importlib.metadata
-import importlib.util
 import json
 import subprocess
 import sys
@@ -41,22 +39,15 @@ import numpy as np
 import tyro
 
 from mjxher.trained.policy import NumpyPolicy  # first of mjxher: XLA's CPU flags before jax starts
+from tools.transfer import PandaGym, missing_panda_gym, policy_episodes
 
 TABLE_CLEARANCE = 0.03  # m: below this panda-gym's fingers touch its table (ours has none)
 PANDA_ENVS = ("panda-reach", "panda-reach-analytic")
 # The files that make these figures: their hashes go into the results, so that a run
 # from a tree whose Panda differs from its commit's can still be traced.
 SOURCES = ("envs/panda.py", "envs/panda_analytic.py", "envs/arm.py", "envs/assets/panda.xml",
-           "mjxher/trained/policy.py", "tools/panda_gym_transfer.py")  # fmt: skip
-
-
-def missing_panda_gym() -> str | None:
-    """Why panda-gym cannot run here, or None."""
-    missing = [name for name in ("panda_gym", "pybullet") if importlib.util.find_spec(name) is None]
-    if missing:
-        return (f"{' and '.join(missing)} not installed: this tool needs panda-gym "
-                "(pip install panda-gym==3.0.7, which brings pybullet)")  # fmt: skip
-    return None
+           "mjxher/core/rollout.py", "mjxher/trained/policy.py", "tools/panda_gym_transfer.py",
+           "tools/transfer.py")  # fmt: skip
 
 
 def sources(root: Path) -> dict:
@@ -81,98 +72,6 @@ def check_policy(policy: NumpyPolicy, path) -> None:
         raise ValueError(f"{path}: a policy of {env!r}; PandaReach-v3 takes a Panda reach policy")
     if control != "ee":
         raise ValueError(f"{path}: a policy with {control!r} actions; this compares ee control")
-
-
-class PandaGym:
-    """panda-gym's PandaReach-v3 (ee control, sparse) with our observation vector: its
-    `observation` (ee position, ee velocity) followed by its `desired_goal`."""
-
-    def __init__(self, threshold: float):
-        import gymnasium
-        import panda_gym  # noqa: F401  (registers the envs)
-
-        self.env = gymnasium.make("PandaReach-v3", control_type="ee", reward_type="sparse")
-        self.max_episode_steps = self.env.spec.max_episode_steps
-        self.base = self.env.unwrapped
-        self.base.task.distance_threshold = threshold
-
-    @staticmethod
-    def vector(obs: dict) -> np.ndarray:
-        return np.concatenate([obs["observation"], obs["desired_goal"]])
-
-    def reset(self, seed: int) -> np.ndarray:
-        return self.vector(self.env.reset(seed=seed)[0])
-
-    def reset_to(self, goal: np.ndarray) -> np.ndarray:
-        """An episode at the neutral pose with this goal."""
-        self.env.reset(seed=0)  # the arm to the neutral pose; the goal drawn is replaced
-        goal = np.asarray(goal, np.float64)
-        self.base.task.goal = goal
-        self.base.sim.set_base_pose("target", goal, np.array([0.0, 0.0, 0.0, 1.0]))
-        return self.vector(self.base._get_obs())
-
-    def step(self, action: np.ndarray) -> np.ndarray:
-        # The unwrapped env: no TimeLimit, and no end at the first success.
-        return self.vector(self.base.step(np.asarray(action, np.float32))[0])
-
-    def action_scale(self, action: np.ndarray) -> np.ndarray:
-        """The IK target's offset from the ee position for `action`, from the neutral
-        pose: 0.05 m x action if the scale is 0.05 (the first step, no z clip)."""
-        self.reset_to(np.zeros(3))
-        robot, targets = self.base.robot, []
-        original = robot.inverse_kinematics
-
-        def recording(link, position, orientation):
-            targets.append(np.array(position))
-            return original(link=link, position=position, orientation=orientation)
-
-        robot.inverse_kinematics = recording
-        try:
-            start = robot.get_ee_position()
-            self.base.step(np.asarray(action, np.float32))
-        finally:
-            robot.inverse_kinematics = original
-        return targets[0] - start
-
-    def base_frame_position(self) -> list[float]:
-        """The arm's base link frame in the world (PyBullet reports its centre of mass)."""
-        client, body = self.base.sim.physics_client, self.base.sim._bodies_idx["panda"]
-        com_pos, com_rot = client.getBasePositionAndOrientation(body)
-        inertial_pos, inertial_rot = client.getDynamicsInfo(body, -1)[3:5]
-        frame = client.multiplyTransforms(
-            com_pos, com_rot, *client.invertTransform(inertial_pos, inertial_rot)
-        )
-        return [round(x, 12) for x in frame[0]]
-
-    def interface(self) -> dict:
-        """What panda-gym's objects say about the task's interface."""
-        sim, robot, task = self.base.sim, self.base.robot, self.base.task
-        obs = self.base._get_obs()
-        action = np.array([0.6, -0.4, 0.2])
-        return {
-            "observation": {key: list(value.shape) for key, value in obs.items()},
-            "achieved_goal_is_observation_0_3": bool(
-                np.array_equal(obs["achieved_goal"], obs["observation"][:3])
-            ),
-            "ee_link": int(robot.ee_link),
-            "action_space": [
-                list(robot.action_space.shape),
-                float(robot.action_space.low[0]),
-                float(robot.action_space.high[0]),
-            ],  # fmt: skip
-            "action_scale_m": (self.action_scale(action) / action).tolist(),
-            "timestep_s": float(sim.timestep),
-            "substeps": int(sim.n_substeps),
-            "episode_steps": int(self.max_episode_steps),
-            "goal_low": task.goal_range_low.tolist(),
-            "goal_high": task.goal_range_high.tolist(),
-            "threshold": float(task.distance_threshold),
-            "base_position": self.base_frame_position(),
-            "neutral_joints": robot.neutral_joint_values[:7].tolist(),
-        }
-
-    def close(self) -> None:
-        self.env.close()
 
 
 def our_interface(env) -> dict:
@@ -225,11 +124,10 @@ def panda_gym_episodes(sim: PandaGym, policy: NumpyPolicy, goals=None, seeds=Non
 
 @functools.cache
 def _compiled(env):
-    """Our env's batched reset, reset_to and step, compiled once for every policy."""
+    """Our env's batched reset and reset_to, compiled once for every policy."""
     import jax
 
-    return (jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.reset_to)),
-            jax.jit(jax.vmap(env.step)))  # fmt: skip
+    return jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.reset_to))
 
 
 def our_episodes(env, policy: NumpyPolicy, episodes: int, seed: int, goals=None):
@@ -240,17 +138,13 @@ def our_episodes(env, policy: NumpyPolicy, episodes: int, seed: int, goals=None)
 
     from envs.panda import NEUTRAL
 
-    reset, reset_to, step = _compiled(env)
+    reset, reset_to = _compiled(env)
     if goals is None:
         state = reset(jax.random.split(jax.random.PRNGKey(seed), episodes))
     else:
         neutral = jnp.broadcast_to(jnp.asarray(NEUTRAL, jnp.float32), (len(goals), 7))
         state = reset_to(neutral, jnp.asarray(goals, jnp.float32))
-    obs = [np.asarray(state.obs)]
-    for _ in range(policy.layout["episode_steps"]):
-        state = step(state, jnp.asarray(policy(obs[-1])))
-        obs.append(np.asarray(state.obs))
-    obs = np.stack(obs, axis=1)
+    obs = policy_episodes(env, policy, state)
     return obs[:, 0, 6:9].astype(np.float64), obs
 
 

@@ -3,31 +3,70 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from envs.base import GoalEnv
 
-Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (obs [n, obs], key) -> actions [n, act]
+# (obs [n, obs], the step's input: its key, index or action) -> actions [n, act]
+Policy = Callable[[jax.Array, Any], jax.Array]
+# A batched state -> what is kept of it, a pytree of `[n, ...]` arrays (or none).
+Record = Callable[[Any], Any]
+
+
+def observations(state) -> jax.Array:
+    """The default record: the observations `[n, obs]`."""
+    return state.obs
+
+
+def rollout_from(env: GoalEnv, policy: Policy, state, inputs, record: Record = observations):
+    """The one episode loop (a scan over `env.step`, every env in lockstep): from the
+    batched `state`, at step `i` `action = policy(state.obs, inputs[i])` (`inputs`: a
+    pytree with a leading steps axis, e.g. keys or `jnp.arange(steps)`; or an int, the
+    steps, the policy then getting None). The final state; `record` of the first state
+    and of the state after each step, `[n, steps + 1, ...]` (index 0 the first); the
+    actions `[n, steps, act]`. A record of nothing (`lambda state: ()`) adds no output:
+    what a jitted caller does not return is left out of its program."""
+    xs, length = (None, inputs) if isinstance(inputs, int) else (inputs, None)
+
+    def step(state, x):
+        action = policy(state.obs, x)
+        state = jax.vmap(env.step)(state, action)
+        return state, (record(state), action)
+
+    first = record(state)
+    state, (later, actions) = jax.lax.scan(step, state, xs, length)
+    recorded = jax.tree.map(lambda a, b: jnp.concatenate([a[:, None], jnp.swapaxes(b, 0, 1)], 1),
+                            first, later)  # fmt: skip
+    return state, recorded, jnp.swapaxes(actions, 0, 1)
 
 
 def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, steps: int,
-            reset=None):  # fmt: skip
-    """Episodes in lockstep: obs `[n, steps + 1, obs]` and actions `[n, steps, act]`.
-    `reset` (key -> state) starts each episode; default `env.reset`."""
+            reset=None, record: Record = observations):  # fmt: skip
+    """Episodes in lockstep from resets, `policy(obs, key)` getting a key per step: the
+    record (default obs `[n, steps + 1, obs]`) and actions `[n, steps, act]`. `reset`
+    (key -> state) starts each episode; default `env.reset`. The trainer's collection
+    and evaluation; `rollout_from` from states given."""
     reset_key, step_key = jax.random.split(key)
     state = jax.vmap(reset or env.reset)(jax.random.split(reset_key, num_episodes))
+    step_keys = jax.random.split(step_key, steps)
+    _, recorded, actions = rollout_from(env, policy, state, step_keys, record)
+    return recorded, actions
 
-    def step(state, key):
-        action = policy(state.obs, key)
-        state = jax.vmap(env.step)(state, action)
-        return state, (state.obs, action)
 
-    first_obs = state.obs
-    _, (obs, actions) = jax.lax.scan(step, state, jax.random.split(step_key, steps))
-    obs = jnp.concatenate([first_obs[:, None], jnp.swapaxes(obs, 0, 1)], axis=1)
-    return obs, jnp.swapaxes(actions, 0, 1)
+def host_policy(act: Callable[[np.ndarray], np.ndarray], action_size: int) -> Policy:
+    """A host function `act(obs [n, obs]) -> actions [n, act]` (a NumPy policy) as a
+    rollout's policy: called at each step through `jax.pure_callback`, its actions cast
+    to the observations' dtype."""
+
+    def policy(obs, _):
+        shape = jax.ShapeDtypeStruct((obs.shape[0], action_size), obs.dtype)
+        return jax.pure_callback(lambda o: np.asarray(act(o), shape.dtype), shape, obs)
+
+    return policy
 
 
 def training_reset(env: GoalEnv, grasp_start: jax.Array):

@@ -15,7 +15,6 @@ import os
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from mjxher.core.config import ConfigError
@@ -66,21 +65,16 @@ def rollout_states(policy, episodes: int, seed: int):
     observations `[n, steps + 1, obs]` (index 0 after the reset)."""
     config = policy.run.config
     env = config.make_env()
+    from mjxher.core.rollout import rollout_from
     from mjxher.core.trainer import Trainer
 
     sac, sac_state = Trainer(config).sac, policy.sac_state()
 
     def run(key):
         state = jax.vmap(env.reset)(jax.random.split(key, episodes))
-
-        def step(state, _):
-            state = jax.vmap(env.step)(state, sac.act(sac_state, state.obs, None))
-            return state, (state.pipeline_state.qpos, state.obs)
-
-        first = (state.pipeline_state.qpos, state.obs)
-        _, later = jax.lax.scan(step, state, None, length=config.steps)
-        return jax.tree.map(lambda a, b: jnp.concatenate([a[:, None], jnp.swapaxes(b, 0, 1)], 1),
-                            first, later)  # fmt: skip
+        act = lambda obs, _: sac.act(sac_state, obs, None)  # noqa: E731
+        record = lambda state: (state.pipeline_state.qpos, state.obs)  # noqa: E731
+        return rollout_from(env, act, state, config.steps, record)[1]
 
     qpos, obs = jax.jit(run)(jax.random.PRNGKey(seed))
     return env, np.asarray(qpos), np.asarray(obs)

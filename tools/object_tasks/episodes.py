@@ -9,6 +9,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from envs.panda import NEUTRAL
+from mjxher.core.rollout import rollout_from
 
 
 def resting_cube_motion(obs0, obs, ee, cube, rest_z: float) -> tuple[float, float, int]:
@@ -29,23 +30,18 @@ def jax_float(a) -> np.ndarray:
 
 
 def scripted_rollout(env, policy, keys, timed=False) -> tuple[np.ndarray, ...]:
-    """A scripted policy over a batch of episodes, one compiled program: reset
-    observations, the observations after each step `[B, T, obs]`, the actions `[B, T,
-    act]`. `policy(obs)`, or with `timed` `policy(obs, t)` at step `t`."""
+    """A scripted policy over a batch of episodes from resets of `keys`, one compiled
+    program (`rollout_from`): reset observations, the observations after each step `[B,
+    T, obs]`, the actions `[B, T, act]`. `policy(obs)`, or with `timed` `policy(obs, t)`
+    at step `t`."""
 
-    def rollout(keys):
+    def episodes(keys):
+        act = policy if timed else lambda obs, _: policy(obs)
         state = jax.vmap(env.reset)(keys)
+        _, obs, actions = rollout_from(env, act, state, jnp.arange(env.episode_length))
+        return obs[:, 0], obs[:, 1:], actions
 
-        def body(state, t):
-            action = policy(state.obs, t) if timed else policy(state.obs)
-            state = jax.vmap(env.step)(state, action)
-            return state, (state.obs, action)
-
-        steps = jnp.arange(env.episode_length) if timed else None
-        _, (obs, actions) = jax.lax.scan(body, state, steps, env.episode_length)
-        return state.obs, jnp.swapaxes(obs, 0, 1), jnp.swapaxes(actions, 0, 1)
-
-    return tuple(np.asarray(x) for x in jax.jit(rollout)(keys))
+    return tuple(np.asarray(x) for x in jax.jit(episodes)(keys))
 
 
 def start_of(env, object_pos, fingers=None) -> np.ndarray:
