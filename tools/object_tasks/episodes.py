@@ -124,18 +124,13 @@ def run_c_episode(sim: CSim, start: np.ndarray, goal: np.ndarray, act, fields=()
 
 
 # Vmapped MJX steps here go in chunks of CHUNK states: one compiled program for any
-# number of states. (With jaxlib 0.10 they also had to: its batched Cholesky split a batch
-# of batch x nv^3 / 3 >= 200,000 over XLA's CPU pool and waited on a worker of that pool,
-# and two at once on 2 cores never ended. The pinned jaxlib runs wide programs to the end:
-# tests/test_wide_cpu_programs.py.)
+# number of states.
 CHUNK = 32
-LAPACK_INLINE_WORK = 200_000
 
 
-def in_chunks(fn, arrays: list[np.ndarray], nv: int) -> list[np.ndarray]:
+def in_chunks(fn, arrays: list[np.ndarray]) -> list[np.ndarray]:
     """`fn` (jitted, vmapped) over `arrays` (`[N, ...]` each) CHUNK rows at a time, the
     last chunk padded: one compiled program for any N. Its outputs, numpy `[N, ...]`."""
-    assert CHUNK * nv**3 // 3 < LAPACK_INLINE_WORK, "chunk too large to factorize inline"
     n, out = len(arrays[0]), []
     for start in range(0, n, CHUNK):
         chunk = [a[start : start + CHUNK] for a in arrays]
@@ -168,7 +163,7 @@ def one_step_qpos_errors(env, states: dict, fields, goal=None) -> np.ndarray:
         return mjx.step(env.model, data).qpos
 
     batch = [np.stack(states[k]) for k in fields]
-    (mjx_qpos,) = in_chunks(jax.jit(jax.vmap(mjx_step)), batch, m.nv)
+    (mjx_qpos,) = in_chunks(jax.jit(jax.vmap(mjx_step)), batch)
     return np.abs(mjx_qpos - np.stack(c_qpos))
 
 
@@ -217,7 +212,7 @@ class MjxEnvSteps:
         """One env step from each state (`[N, ...]` arrays) under its action `[N, act]`:
         the states after it (ENV_STEP_FIELDS and `obs`), numpy `[N, ...]`."""
         inputs = [np.asarray(states[k]) for k in ENV_STEP_FIELDS] + [np.asarray(actions)]
-        out = in_chunks(self._step, inputs, self.env.mj_model.nv)
+        out = in_chunks(self._step, inputs)
         after = dict(zip(ENV_STEP_FIELDS, out, strict=True))
         after["obs"] = self.observe(after)
         return after
