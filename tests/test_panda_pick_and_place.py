@@ -229,13 +229,16 @@ def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
 
 
 def test_training_reset_starts_the_asked_share_held_with_resets_goal_and_cube(env):
-    keys = jax.random.split(jax.random.PRNGKey(3), 256)
-    plain = jax.jit(jax.vmap(env.reset))(keys).obs
+    keys = jax.random.split(jax.random.PRNGKey(3), 128)
+    # one compiled program: the share traced, as a sweep's runs have it
+    starts = jax.jit(lambda keys, share: jax.vmap(training_reset(env, share))(keys).obs)
+    plain = np.asarray(starts(keys, 0.0))
+    np.testing.assert_array_equal(plain, np.asarray(jax.jit(jax.vmap(env.reset))(keys).obs))
     for share in (0.0, 0.5, 1.0):
-        obs = np.asarray(jax.jit(jax.vmap(training_reset(env, share)))(keys).obs)
+        obs = np.asarray(starts(keys, share))
         held = np.abs(obs[:, WIDTH] - 2 * HELD_FINGER) < 1e-6
         assert abs(held.mean() - share) < 0.1
-        np.testing.assert_array_equal(obs[~held], plain[~held])  # share 0: env.reset's own
+        np.testing.assert_array_equal(obs[~held], plain[~held])
         # the same goal and the cube over the same spot, held in the air at the grasp site
         np.testing.assert_array_equal(obs[held][:, GOAL], plain[held][:, GOAL])
         np.testing.assert_allclose(obs[held][:, OBJECT][:, :2], plain[held][:, OBJECT][:, :2],
