@@ -1,11 +1,13 @@
 """The SB3 peer (benchmarks/sb3_peer.py) beside our SAC sparse without HER, epoch by epoch.
 
     python benchmarks/sb3_peer_compare.py results/cpu-71189af-sb3-peer \
-        results/h100-a3ec1f7-experiments/exp1_panda_report-none --figure docs/figures/peer.png
+        results/h100-a3ec1f7-experiments/exp1_panda_report-none \
+        results/h200-e28069d-exp1-panda/exp1_panda_report-none --figure docs/figures/peer.png
 
 Prints a markdown table of the evaluation success per epoch (mean, min and max over
-seeds, in %) of each, and draws both against epoch (mean and min-max band). Ours is read
-from a sweep's results.csv, its rows with reward sparse and strategy none.
+seeds, in %) of each, and draws them against epoch (mean and min-max band). Ours is read
+from each sweep's results.csv (labelled by the folder above it), its rows with reward
+sparse and strategy none.
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ import tyro
 class Args:
     peer: tyro.conf.Positional[Path]
     """The SB3 peer's folder (results.csv)."""
-    ours: tyro.conf.Positional[Path]
-    """Our sweep's folder (results.csv with reward, strategy, seed, epoch columns)."""
+    ours: tyro.conf.Positional[tuple[Path, ...]]
+    """Our sweeps' folders (results.csv with reward, strategy, seed, epoch columns)."""
     figure: Path | None = None
     """Where to draw the figure (PNG); none if not given."""
     caption: str = ""
@@ -46,22 +48,22 @@ def read(path: Path, **select: str) -> list[dict]:
 
 
 def main(args: Args) -> None:
-    peer = by_epoch(read(args.peer))
-    ours = by_epoch(read(args.ours, reward="sparse", strategy="none"))
-    last = args.epochs or max(peer)
-    seeds = {name: max(len(v) for v in d.values()) for name, d in (("peer", peer), ("ours", ours))}
-    print(f"| epoch | SB3 SAC, panda-gym ({seeds['peer']} seeds): mean (min-max) "
-          f"| mjxher SAC, MJX ({seeds['ours']} seeds): mean (min-max) |")  # fmt: skip
-    print("| --- | --- | --- |")
+    systems = {"SB3 SAC, panda-gym PandaReach-v3": by_epoch(read(args.peer))}
+    for folder in args.ours:
+        name = f"mjxher SAC, MJX panda-reach ({folder.resolve().parent.name})"
+        systems[name] = by_epoch(read(folder, reward="sparse", strategy="none"))
+    last = args.epochs or max(systems["SB3 SAC, panda-gym PandaReach-v3"])
+    seeds = {name: max(len(v) for v in d.values()) for name, d in systems.items()}
+    print("| epoch | " + " | ".join(f"{n}, {seeds[n]} seeds" for n in systems) + " |")
+    print("| --- " * (len(systems) + 1) + "|")
     for epoch in range(1, last + 1):
         cells = []
-        for d in (peer, ours):
+        for name, d in systems.items():
             v = d.get(epoch)
             cells.append("-" if v is None else
                          f"{100 * v.mean():.1f} ({100 * v.min():.1f}-{100 * v.max():.1f})"
-                         + ("" if len(v) == max(len(x) for x in d.values()) else
-                            f", {len(v)} seeds"))  # fmt: skip
-        print(f"| {epoch} | {cells[0]} | {cells[1]} |")
+                         + ("" if len(v) == seeds[name] else f", {len(v)} seeds"))  # fmt: skip
+        print(f"| {epoch} | " + " | ".join(cells) + " |")
     if args.figure is None:
         return
     import matplotlib
@@ -70,22 +72,24 @@ def main(args: Args) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for d, label in ((peer, "Stable-Baselines3 SAC, panda-gym PandaReach-v3"),
-                     (ours, "mjxher SAC (report variant), MJX panda-reach")):  # fmt: skip
+    for name, d in systems.items():
         epochs = [e for e in d if e <= last]
         v = [d[e] for e in epochs]
         mean = 100 * np.array([x.mean() for x in v])
-        ax.plot(epochs, mean, marker="o", label=label)
-        ax.fill_between(epochs, [100 * x.min() for x in v], [100 * x.max() for x in v], alpha=0.25)
+        ax.plot(epochs, mean, marker="o", label=f"{name}, {seeds[name]} seeds")
+        ax.fill_between(epochs, [100 * x.min() for x in v], [100 * x.max() for x in v], alpha=0.2)
+    ax.axhline(
+        16.2, color="grey", ls="--", lw=1, label="the report's SAC sparse at its best, 16.2%"
+    )
     ax.set_xlabel("epoch (50 cycles of 16 episodes x 50 steps, 40 updates each)")
     ax.set_ylabel("evaluation success (%)")
     ax.set_ylim(-2, 102)
     ax.set_title("SAC without HER, sparse Panda reach: mean and min-max over seeds", fontsize=10)
     if args.caption:
-        fig.text(0.5, 0.005, args.caption, ha="center", va="bottom", fontsize=7)
-    ax.legend(fontsize=8)
+        fig.text(0.5, 0.005, args.caption, ha="center", va="bottom", fontsize=6.5, wrap=True)
+    ax.legend(fontsize=7, loc="lower right")
     ax.grid(alpha=0.3)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     args.figure.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.figure, dpi=120)
 
