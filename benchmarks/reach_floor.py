@@ -1,6 +1,6 @@
 """What sparse Panda reach gives a learner before it learns, in panda-gym and in ours.
 
-    python benchmarks/reach_floor.py --sim ours --episodes 1000         # mjxher's env
+    python -m benchmarks.reach_floor --sim ours --episodes 1000         # mjxher's env
     python benchmarks/reach_floor.py --sim panda-gym --episodes 1000    # PandaReach-v3
 
 For a zero and a uniform random policy, every episode its full 50 steps: the distance
@@ -98,7 +98,7 @@ def ours(args: Args) -> dict:
     for name, policy in policies.items():
         run = jax.jit(lambda key, p=policy: rollout(env, p, key, args.episodes, STEPS))
         obs, _ = run(jax.random.PRNGKey(args.seed))
-        d = np.asarray(env.goal_distance(env.achieved_goal(obs), env.desired_goal(obs)))
+        d = np.linalg.norm(np.asarray(env.achieved_goal(obs) - env.desired_goal(obs)), axis=-1)
         out[name] = summary(d[:, 0], d[:, 1:], float(env.threshold))
     return out
 
