@@ -1,7 +1,7 @@
 """What sparse Panda reach gives a learner before it learns, in panda-gym and in ours.
 
     python -m benchmarks.reach_floor --sim ours --episodes 1000         # mjxher's env
-    python benchmarks/reach_floor.py --sim panda-gym --episodes 1000    # PandaReach-v3
+    python -m benchmarks.reach_floor --sim panda-gym --episodes 1000    # PandaReach-v3
 
 For a zero and a uniform random policy, every episode its full 50 steps: the distance
 from the end effector to the goal at reset (quantiles), the share of episodes whose final
@@ -99,7 +99,7 @@ def ours(args: Args) -> dict:
         run = jax.jit(lambda key, p=policy: rollout(env, p, key, args.episodes, STEPS))
         obs, _ = run(jax.random.PRNGKey(args.seed))
         d = np.linalg.norm(np.asarray(env.achieved_goal(obs) - env.desired_goal(obs)), axis=-1)
-        out[name] = summary(d[:, 0], d[:, 1:], float(env.threshold))
+        out[name] = summary(d[:, 0], d[:, 1:], float(env.default_threshold))
     return out
 
 
