@@ -30,7 +30,7 @@ from pathlib import Path
 import tyro
 
 from mjxher.core.config import ConfigError
-from mjxher.host.grid import STATIC, TRACED, parse_grid, static_key
+from mjxher.host.grid import STATIC, TRACED, parse_grid, program_label
 from mjxher.host.rundir import config_from_json, read_json, write_json
 from mjxher.host.sweep_tables import read_rows, summarize_setups, write_csv
 
@@ -133,7 +133,7 @@ def check_one_study(parts: list[Part]) -> list[str]:
 def _program(base, run: dict) -> list:
     """The key of the compiled program that trained `run` (timings.json's `program`)."""
     config = dataclasses.replace(base, **{n: run[n] for n in SETTINGS if n in run})
-    return list(static_key(config))
+    return list(program_label(config))
 
 
 def union_of_grids(parts: list[Part]) -> dict[str, list]:

@@ -14,7 +14,7 @@ from mjxher.core.config import PROGRAM, TRACED, ConfigError, HParams, TrainConfi
 from mjxher.core.config import _setting as setting
 from mjxher.core.trainer import Trainer
 from mjxher.host import grid
-from mjxher.host.grid import SweepConfig, compiled_in, expand, group_runs, parse_grid, static_key
+from mjxher.host.grid import SweepConfig, compiled_in, expand, group_runs, parse_grid, program_label
 from mjxher.host.presets import QUICK, REPORT
 from mjxher.host.programs import program_key
 
@@ -170,8 +170,8 @@ def test_a_sweeps_programs_are_the_runs_with_equal_program_keys():
     by_program = {}
     for index, run in enumerate(runs):
         by_program.setdefault(program_key(run), []).append(index)
-        # The sweep's key is the program key's swept part, named by PROGRAM_KEY.
-        named = dict(zip(grid.PROGRAM_KEY, static_key(run), strict=False))
+        # The sweep's key is the program key's swept part, named by PROGRAM_LABEL.
+        named = dict(zip(grid.PROGRAM_LABEL, program_label(run), strict=False))
         assert named.items() <= json.loads(program_key(run)).items()
     assert sorted(group_runs(runs).values()) == sorted(by_program.values())
     assert len(by_program) == 2 * (1 + 3)  # per env: sample; insert x (final, future x k)
@@ -188,7 +188,7 @@ def test_every_program_setting_splits_programs(name, a, b):
                                 "normalize_observations"}  # fmt: skip
     base = TrainConfig()
     runs = [dataclasses.replace(base, **{name: value}) for value in (a, b)]
-    assert static_key(runs[0]) != static_key(runs[1])
+    assert program_label(runs[0]) != program_label(runs[1])
     assert program_key(runs[0]) != program_key(runs[1])
 
 
@@ -202,11 +202,11 @@ def test_the_program_key_holds_every_compiled_setting_and_no_resumable_one():
 @pytest.mark.parametrize("name, value", [("k", 8), ("strategy", "final"), ("alpha", 0.1)])
 def test_traced_settings_share_a_program_in_sample_mode_only_where_they_are_traced(name, value):
     other = dataclasses.replace(TrainConfig(), **{name: value})
-    assert static_key(other) == static_key(TrainConfig())
+    assert program_label(other) == program_label(TrainConfig())
     assert program_key(other) == program_key(TrainConfig())
     insert = dataclasses.replace(TrainConfig(relabel="insert"), **{name: value})
     split = name in ("k", "strategy")  # they set the copies stored in insert mode
-    assert (static_key(insert) != static_key(TrainConfig(relabel="insert"))) == split
+    assert (program_label(insert) != program_label(TrainConfig(relabel="insert"))) == split
     assert (program_key(insert) != program_key(TrainConfig(relabel="insert"))) == split
 
 

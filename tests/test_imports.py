@@ -51,7 +51,7 @@ def test_the_settings_load_no_env_until_one_is_asked_for():
         "print(json.dumps(sorted(m for m in sys.modules if m.startswith('envs'))))",
         JAX_PLATFORMS="cpu",
     )
-    assert loaded == ["envs", "envs.base", "envs.registry"], loaded
+    assert loaded == ["envs", "envs.base", "envs.goals", "envs.registry"], loaded
 
 
 TOOLS_NOT_DEPENDENCIES = {"pybullet", "panda_gym"}  # pyproject.toml installs neither

@@ -201,23 +201,28 @@ def compiled_in(run: TrainConfig) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(run) if f.name not in arguments)
 
 
-# The names of a sweep program's key (`static_key`), in order: the settings a grid may
-# sweep that a run can compile in. Those some runs trace come last, so that a key without
-# them still reads from the start (`dict(zip(PROGRAM_KEY, key))`).
-PROGRAM_KEY = (*STATIC, *static_in_insert_mode())
+# The names in a program's label (`program_label`), in order: the settings a grid may
+# sweep that a run can compile in. Those some runs trace come last, so that a label without
+# them still reads from the start (`dict(zip(PROGRAM_LABEL, label))`).
+PROGRAM_LABEL = (*STATIC, *static_in_insert_mode())
 
 
-def static_key(run: TrainConfig) -> tuple:
-    """Runs of one sweep with equal keys share one compiled program: the key holds the
-    values of the swept settings it compiles in, and every other one is the base run's."""
+def program_label(run: TrainConfig) -> tuple:
+    """What a sweep names `run`'s program by (its log, timings.json): the values of the
+    swept settings it compiles in. Which runs share a program is `programs.program_key`'s."""
     compiled = compiled_in(run)
-    return tuple(getattr(run, name) for name in PROGRAM_KEY if name in compiled)
+    return tuple(getattr(run, name) for name in PROGRAM_LABEL if name in compiled)
 
 
 def group_runs(runs: list[TrainConfig]) -> dict[tuple, list[int]]:
-    groups: dict[tuple, list[int]] = {}
+    """The runs of each program (equal `program_key`s), by the program's label."""
+    from mjxher.host.programs import program_key
+
+    by_key: dict[str, list[int]] = {}
     for index, run in enumerate(runs):
-        groups.setdefault(static_key(run), []).append(index)
+        by_key.setdefault(program_key(run), []).append(index)
+    groups = {program_label(runs[indices[0]]): indices for indices in by_key.values()}
+    assert len(groups) == len(by_key), "two programs of one sweep with one label"
     return groups
 
 

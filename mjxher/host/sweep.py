@@ -21,7 +21,14 @@ import jax
 from mjxher.core.config import ConfigError
 from mjxher.host.checkpoint import Checkpointer
 from mjxher.host.epochs import DeferredWrite, FolderRecord, ProgramRecord, RunEpoch, train_programs
-from mjxher.host.grid import PROGRAM_KEY, SweepConfig, expand, group_runs, parse_grid, run_settings
+from mjxher.host.grid import (
+    PROGRAM_LABEL,
+    SweepConfig,
+    expand,
+    group_runs,
+    parse_grid,
+    run_settings,
+)
 from mjxher.host.programs import Program
 from mjxher.host.provenance import provenance
 from mjxher.host.resume import SWEEP, ProgramOnDisk, check_resume
@@ -181,7 +188,7 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
     previous = check_resume(out, SWEEP, sweep, on_disk, settings)
     print_fn(f"sweep of {len(runs)} runs in {len(programs)} compiled program(s) on "
              f"{len(devices)} device(s): " + "; ".join(
-                 f"{dict(zip(PROGRAM_KEY, key, strict=False))}"
+                 f"{dict(zip(PROGRAM_LABEL, key, strict=False))}"
                  f" × {len(idx)} runs" for key, _, idx in programs))  # fmt: skip
 
     def begin() -> None:  # not before: a resume refused or unrestorable changes no file
