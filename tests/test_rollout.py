@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from envs import make_env
-from mjxher.core.rollout import host_policy, rollout, rollout_from
+from mjxher.core.rollout import rollout, rollout_from
+from tools.transfer import host_policy
 
 EPISODES, STEPS = 4, 6
 

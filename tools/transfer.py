@@ -9,6 +9,7 @@ project: `pip install panda-gym==3.0.7`."""
 from __future__ import annotations
 
 import importlib.util
+from collections.abc import Callable
 
 import numpy as np
 
@@ -114,6 +115,20 @@ class PandaGym:
         self.env.close()
 
 
+def host_policy(act: Callable[[np.ndarray], np.ndarray], action_size: int):
+    """A host function `act(obs [n, obs]) -> actions [n, act]` (a NumPy policy) as a
+    rollout's policy (`mjxher.core.rollout.Policy`): called at each step through
+    `jax.pure_callback`, its actions cast to the observations' dtype."""
+
+    import jax
+
+    def policy(obs, _):
+        shape = jax.ShapeDtypeStruct((obs.shape[0], action_size), obs.dtype)
+        return jax.pure_callback(lambda o: np.asarray(act(o), shape.dtype), shape, obs)
+
+    return policy
+
+
 # (id(env), id(policy)) -> (env, policy, their compiled episodes): the entry holds both,
 # so that neither id is reused while it stands.
 _PROGRAMS: dict = {}
@@ -127,7 +142,7 @@ def policy_episodes(env, policy, state) -> np.ndarray:
     if key not in _PROGRAMS:
         import jax
 
-        from mjxher.core.rollout import host_policy, rollout_from
+        from mjxher.core.rollout import rollout_from
 
         act, steps = host_policy(policy, env.action_size), policy.layout["episode_steps"]
         program = jax.jit(lambda state: rollout_from(env, act, state, steps)[1])

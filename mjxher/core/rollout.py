@@ -7,7 +7,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from envs import goals
 from envs.base import GoalEnv
@@ -56,18 +55,6 @@ def rollout(env: GoalEnv, policy: Policy, key: jax.Array, num_episodes: int, ste
     step_keys = jax.random.split(step_key, steps)
     _, recorded, actions = rollout_from(env, policy, state, step_keys, record)
     return recorded, actions
-
-
-def host_policy(act: Callable[[np.ndarray], np.ndarray], action_size: int) -> Policy:
-    """A host function `act(obs [n, obs]) -> actions [n, act]` (a NumPy policy) as a
-    rollout's policy: called at each step through `jax.pure_callback`, its actions cast
-    to the observations' dtype."""
-
-    def policy(obs, _):
-        shape = jax.ShapeDtypeStruct((obs.shape[0], action_size), obs.dtype)
-        return jax.pure_callback(lambda o: np.asarray(act(o), shape.dtype), shape, obs)
-
-    return policy
 
 
 def training_reset(env: GoalEnv, grasp_start: jax.Array):
