@@ -146,3 +146,23 @@ def test_bad_versus_options_get_one_clear_error(tmp_path, options, message):
     with pytest.raises(ConfigError, match=message):
         plot(PlotConfig(dirs=(KABLATION,), out=tmp_path / "f.png", **options))
     assert not (tmp_path / "f.png").exists()
+
+
+def test_folders_whose_runs_differ_beyond_the_table_are_never_drawn_as_one(tmp_path):
+    """Two sweeps alike but for a setting results.csv has no column for (the initial
+    weights) are two setups each; an older table without a newer setting reads its default."""
+    import shutil
+
+    lecun, glorot = tmp_path / "lecun", tmp_path / "glorot"
+    shutil.copytree(SWEEP, lecun)
+    shutil.copytree(SWEEP, glorot)
+    sweep = json.loads((glorot / "sweep.json").read_text())
+    sweep["base"]["weight_init"] = "glorot_uniform"
+    (glorot / "sweep.json").write_text(json.dumps(sweep))
+    rows = read_epochs(lecun) + read_epochs(glorot)
+    assert "grasp_start" not in (SWEEP / "results.csv").read_text().splitlines()[0]
+    assert {row["grasp_start"] for row in rows} == {0.0}
+    grouped = setups(rows, ())
+    assert len(grouped) == 8 and all(len(runs) == 5 for runs in grouped.values())
+    assert "reward=sparse, strategy=none, weight_init=glorot_uniform" in grouped
+    assert "reward=sparse, strategy=none, weight_init=lecun_normal" in grouped

@@ -3,27 +3,38 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 from pathlib import Path
 
 import numpy as np
 
-from mjxher.core.config import ConfigError
+from mjxher.core.config import ConfigError, TrainConfig
 from mjxher.host.grid import STATIC, TRACED
 from mjxher.host.rundir import summarize, whole_lines
 
+# A table or config written before a setting existed ran that setting at its default.
+SETTING_DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig)
+                    if f.name in (*TRACED, *STATIC)}  # fmt: skip
+
 
 def read_rows(path: Path) -> list[dict]:
-    """Every row of a results.csv, typed as it was written (a stopped sweep's, say)."""
+    """Every row of a results.csv (or a run's metrics.csv), typed as it was written (a
+    stopped sweep's, say); the settings a results.csv predates, at their defaults."""
     kinds = {**TRACED, **STATIC, "run": int, "seed": int, "epoch": int,
              "diverged": lambda text: text == "True"}  # fmt: skip
     rows = []
-    for number, row in enumerate(csv.DictReader(whole_lines(path)), start=2):
+    reader = csv.DictReader(whole_lines(path))
+    header = reader.fieldnames or []
+    older = {} if SETTING_DEFAULTS.keys().isdisjoint(header) else {
+        name: value for name, value in SETTING_DEFAULTS.items() if name not in header}  # fmt: skip
+    for number, row in enumerate(reader, start=2):
         try:
-            rows.append({name: kinds.get(name, float)(value) for name, value in row.items()})
+            typed = {name: kinds.get(name, float)(value) for name, value in row.items()}
         except (TypeError, ValueError, AttributeError):  # a short row, a value not its kind
             raise ConfigError(f"{path}, line {number}, is damaged; restore it, or delete its "
                               "folder to start over") from None  # fmt: skip
+        rows.append({**typed, **older})
     return rows
 
 

@@ -5,17 +5,20 @@ one epoch against one setting (`--versus k`)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
 import tyro
 
-from mjxher.core.config import ConfigError
+from mjxher.core.config import ConfigError, TrainConfig
 from mjxher.host.grid import STATIC, TRACED, parse_grid
 from mjxher.host.rundir import check_columns, read_json
-from mjxher.host.sweep_tables import read_rows
+from mjxher.host.sweep_tables import SETTING_DEFAULTS, read_rows
 
 SETTINGS = (*TRACED, *STATIC)
+# Settings of a folder's base run that no figure tells setups apart by.
+UNDRAWN = ("seed", "epochs", "out_dir", "run_name", "checkpoint", "keep_checkpoints")
 # The columns a figure reads from each row.
 DRAWN = ("epoch", "eval_success_rate", "eval_return")
 
@@ -48,13 +51,23 @@ def read_epochs(folder: Path) -> list[dict]:
         rows = check_columns(
             read_rows(folder / "results.csv"), ("run", *DRAWN), folder / "results.csv"
         )
-        return [{**row, "run": f"{folder}:{row['run']}"} for row in rows]
+        base = _base(read_json(folder / "sweep.json", hint="").get("base", {}))
+        return [{**row, "run": f"{folder}:{row['run']}", "base": base} for row in rows]
     if (folder / "metrics.csv").exists() and (folder / "config.json").exists():
         settings = read_json(folder / "config.json", hint="")
         rows = check_columns(read_rows(folder / "metrics.csv"), DRAWN, folder / "metrics.csv")
-        return [{**{n: settings.get(n) for n in SETTINGS}, "seed": settings.get("seed"),
+        return [{**{n: settings.get(n, SETTING_DEFAULTS[n]) for n in SETTINGS},
+                 "seed": settings.get("seed"), "base": _base(settings),
                  **row, "run": str(folder)} for row in rows]  # fmt: skip
     raise ConfigError(f"{folder} holds no results.csv (a sweep) or metrics.csv (a run)")
+
+
+def _base(config: dict) -> dict:
+    """The settings of a folder's runs that results.csv has no column for (weight_init,
+    hidden_sizes, ...): folders that differ in one are different setups."""
+    fields = [f for f in dataclasses.fields(TrainConfig) if f.name not in (*SETTINGS, *UNDRAWN)]
+    # a folder written before a setting existed ran it at its default
+    return {f.name: json.dumps(config.get(f.name, f.default)) for f in fields}
 
 
 def setups(
@@ -70,9 +83,15 @@ def setups(
     if unknown:
         raise ConfigError(f"--label-by {', '.join(unknown)}: not settings; choose from "
                           f"{', '.join(SETTINGS)}")  # fmt: skip
+    # Settings that differ between the folders' base runs always name a setup: runs of a
+    # sweep with Glorot weights and one without must never be drawn as one.
+    bases = [row.get("base", {}) for row in rows]
+    others = sorted({k for b in bases for k in b if len({x.get(k) for x in bases}) > 1})
     grouped: dict[str, dict[str, list[dict]]] = {}
     for row in rows:
-        label = ", ".join(f"{name}={row.get(name)}" for name in names) or "all runs"
+        named = [f"{name}={row.get(name)}" for name in names]
+        named += [f"{name}={row.get('base', {}).get(name, '').strip('\"')}" for name in others]
+        label = ", ".join(named) or "all runs"
         grouped.setdefault(label, {}).setdefault(row["run"], []).append(row)
     return grouped
 
