@@ -90,7 +90,7 @@ def setups(
     grouped: dict[str, dict[str, list[dict]]] = {}
     for row in rows:
         named = [f"{name}={row.get(name)}" for name in names]
-        named += [f"{name}={row.get('base', {}).get(name, '').strip('\"')}" for name in others]
+        named += [f"{name}={row.get('base', {}).get(name, '').strip('"')}" for name in others]
         label = ", ".join(named) or "all runs"
         grouped.setdefault(label, {}).setdefault(row["run"], []).append(row)
     return grouped
