@@ -2,10 +2,10 @@
 # The GPU figures of docs/, one step at a time, in the order we need them:
 #   bash benchmarks/reproduce.sh STEP OUT_DIR
 # Steps: object-train, object-solver, object-push, object-pick-and-place, object-slide,
-# object-envstep, push-learned, object-studies, kstudy-push, kstudy-slide, kstudy-pick-and-place,
-# experiments, exp-reacher, exp-panda, exp-init, exp-k, kablation, panda, panda-analytic,
-# scaling, analytic, envstep, flags, train-flags, precision, mjx-epoch, kernels, brax-sac,
-# brax-sac-1024, breakdown, targets, all.
+# object-envstep, push-learned, object-studies, report-verdicts, kstudy-push, kstudy-slide,
+# kstudy-pick-and-place, experiments, exp-reacher, exp-panda, exp-init, exp-k, kablation,
+# panda, panda-analytic, scaling, analytic, envstep, flags, train-flags, precision,
+# mjx-epoch, kernels, brax-sac, brax-sac-1024, breakdown, targets, all.
 # Each writes its tables and a log under OUT_DIR and stops at its own time limit
 # (seconds, in each step's run line; 30 s more to end), so that one step never eats the
 # next one's time.
@@ -186,6 +186,30 @@ case $step in
       --grid strategy=future --weight-init glorot_uniform" \
       "exp2_reacher_report-kfinal-glorot experiments/exp2_reacher_report.toml \
       --grid strategy=kfinal --weight-init glorot_uniform" ;;
+  report-verdicts)  # the report's open verdicts, 17 programs at once, about 25 minutes:
+    # experiment 3 on the MJX Reacher (exp3_k_study_mjx.toml, one process per strategy and k)
+    # and the initialisation on both experiments (report variant, future and SAC sparse,
+    # Flax's LeCun normal and Keras's Glorot uniform, 5 seeds). Start it in the background on
+    # a warm machine (EXPERIMENT_LIMIT=1300 setsid nohup bash benchmarks/reproduce.sh
+    # report-verdicts DIR &) and copy runs/gpu's tables in each call.
+    jobs=()
+    for strategy in kfinal future; do
+      for k in 1 2 4 8 16; do
+        jobs+=("exp3_mjx-$strategy-k$k experiments/exp3_k_study_mjx.toml \
+          --grid strategy=$strategy k=$k --no-checkpoint")
+      done
+    done
+    for init in lecun_normal glorot_uniform; do
+      jobs+=("exp2_reacher_report-none-$init experiments/exp2_reacher_report.toml \
+        --grid strategy=none --weight-init $init --no-checkpoint")
+      for strategy in future none; do
+        jobs+=("exp1_panda_report-$strategy-$init experiments/exp1_panda_report.toml \
+          --grid strategy=$strategy reward=sparse --weight-init $init --no-checkpoint")
+      done
+    done
+    jobs+=("exp2_reacher_report-future-glorot_uniform experiments/exp2_reacher_report.toml \
+      --grid strategy=future --weight-init glorot_uniform --no-checkpoint")
+    experiments "${jobs[@]}" ;;
   exp-k)  # experiment 3: k final and future, k in 1..16, 10 seeds, closed-form Reacher
     experiments "exp3_k_study experiments/exp3_k_study.toml" ;;
   kablation)  # 5 strategies x 4 k x 5 seeds, the report's protocol, one program;
@@ -286,7 +310,8 @@ case $step in
     python -m benchmarks.targets "$out" | tee "$out/targets.md" ;;
   all)
     for each in object-train object-solver object-push object-pick-and-place object-slide \
-      object-envstep push-learned object-studies kstudy-push kstudy-slide kstudy-pick-and-place \
+      object-envstep push-learned object-studies report-verdicts kstudy-push kstudy-slide \
+      kstudy-pick-and-place \
       experiments exp-reacher exp-panda exp-init exp-k kablation panda \
       panda-analytic scaling analytic envstep flags train-flags precision mjx-epoch kernels \
       brax-sac brax-sac-1024 breakdown targets; do
