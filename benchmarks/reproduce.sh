@@ -163,29 +163,6 @@ case $step in
       "search_pick_and_place experiments/search_pick_and_place.toml --no-checkpoint" \
       "search_pick_and_place-learned-alpha experiments/search_pick_and_place.toml \
       --no-checkpoint --learn-alpha --grid grasp_start=0,0.5 gamma=0.95,0.98 learning_rate=0.001" ;;
-  kstudy-push)  # the k study on push (experiments/kstudy_push.toml): 51 runs, one program
-    # of 15 epochs, longer than one 10-minute call: start it in the background on a warm
-    # machine (EXPERIMENT_LIMIT=1500 setsid nohup bash benchmarks/reproduce.sh kstudy-push
-    # DIR &) and copy runs/gpu's tables in each call (results.csv grows by an epoch at a
-    # time); a study cut short keeps its finished epochs, and the parts of one split with
-    # --grid merge in benchmarks/sweep_markdown.py
-    experiments "kstudy_push experiments/kstudy_push.toml --no-checkpoint" ;;
-  kstudy-slide)  # the same on slide and pick-and-place, 30 epochs each
-    experiments "kstudy_slide experiments/kstudy_slide.toml --no-checkpoint" ;;
-  kstudy-pick-and-place)
-    experiments "kstudy_pick_and_place experiments/kstudy_pick_and_place.toml --no-checkpoint" ;;
-  experiments)  # experiments 1 and 2, all seven programs at once
-    experiments "${EXP_REACHER[@]}" "${EXP_PANDA[@]}" ;;
-  exp-reacher)  # experiment 2: sparse MJX Reacher, final / k final / future, both variants
-    experiments "${EXP_REACHER[@]}" ;;
-  exp-panda)  # experiment 1: MJX Panda reach, HER sparse / SAC sparse / SAC dense, both variants
-    experiments "${EXP_PANDA[@]}" ;;
-  exp-init)  # experiment 2's report variant with the report's initial weights (Keras's
-    # Glorot uniform), beside Flax's default: is the init why ours learns later?
-    experiments "exp2_reacher_report-future-glorot experiments/exp2_reacher_report.toml \
-      --grid strategy=future --weight-init glorot_uniform" \
-      "exp2_reacher_report-kfinal-glorot experiments/exp2_reacher_report.toml \
-      --grid strategy=kfinal --weight-init glorot_uniform" ;;
   report-verdicts)  # the report's open verdicts, 17 programs at once, about 25 minutes:
     # experiment 3 on the MJX Reacher (exp3_k_study_mjx.toml, one process per strategy and k)
     # and the initialisation on both experiments (report variant, future and SAC sparse,
@@ -210,6 +187,29 @@ case $step in
     jobs+=("exp2_reacher_report-future-glorot_uniform experiments/exp2_reacher_report.toml \
       --grid strategy=future --weight-init glorot_uniform --no-checkpoint")
     experiments "${jobs[@]}" ;;
+  kstudy-push)  # the k study on push (experiments/kstudy_push.toml): 51 runs, one program
+    # of 15 epochs, longer than one 10-minute call: start it in the background on a warm
+    # machine (EXPERIMENT_LIMIT=1500 setsid nohup bash benchmarks/reproduce.sh kstudy-push
+    # DIR &) and copy runs/gpu's tables in each call (results.csv grows by an epoch at a
+    # time); a study cut short keeps its finished epochs, and the parts of one split with
+    # --grid merge in benchmarks/sweep_markdown.py
+    experiments "kstudy_push experiments/kstudy_push.toml --no-checkpoint" ;;
+  kstudy-slide)  # the same on slide and pick-and-place, 30 epochs each
+    experiments "kstudy_slide experiments/kstudy_slide.toml --no-checkpoint" ;;
+  kstudy-pick-and-place)
+    experiments "kstudy_pick_and_place experiments/kstudy_pick_and_place.toml --no-checkpoint" ;;
+  experiments)  # experiments 1 and 2, all seven programs at once
+    experiments "${EXP_REACHER[@]}" "${EXP_PANDA[@]}" ;;
+  exp-reacher)  # experiment 2: sparse MJX Reacher, final / k final / future, both variants
+    experiments "${EXP_REACHER[@]}" ;;
+  exp-panda)  # experiment 1: MJX Panda reach, HER sparse / SAC sparse / SAC dense, both variants
+    experiments "${EXP_PANDA[@]}" ;;
+  exp-init)  # experiment 2's report variant with the report's initial weights (Keras's
+    # Glorot uniform), beside Flax's default: is the init why ours learns later?
+    experiments "exp2_reacher_report-future-glorot experiments/exp2_reacher_report.toml \
+      --grid strategy=future --weight-init glorot_uniform" \
+      "exp2_reacher_report-kfinal-glorot experiments/exp2_reacher_report.toml \
+      --grid strategy=kfinal --weight-init glorot_uniform" ;;
   exp-k)  # experiment 3: k final and future, k in 1..16, 10 seeds, closed-form Reacher
     experiments "exp3_k_study experiments/exp3_k_study.toml" ;;
   kablation)  # 5 strategies x 4 k x 5 seeds, the report's protocol, one program;
