@@ -32,10 +32,11 @@ if sys.platform == "linux" and not (os.environ.get("DISPLAY") or os.environ.get(
 
 import tyro
 
-from mjxher.core.config import ConfigError, TrainConfig
+from mjxher.core.config import ConfigError
 from mjxher.host import compile_cache, signals
 from mjxher.host.experiment_file import expand_experiment_files
 from mjxher.host.grid import SweepConfig
+from mjxher.host.options import CLI_HELP, TrainCommand
 from mjxher.host.orbax_quiet import drop_closed_loop_reports
 from mjxher.host.presets import QUICK, REPORT
 from mjxher.trained.evaluate import EvalConfig
@@ -44,19 +45,19 @@ from mjxher.trained.plot import PlotConfig
 
 Command = (
     Annotated[
-        TrainConfig,
+        TrainCommand,
         tyro.conf.subcommand(
             "quick",
-            default=QUICK,
+            default=TrainCommand(QUICK),
             description="A short run that learns on a CPU in minutes: the report's protocol "
             "for 3 epochs, with sample-time relabelling and normalised inputs.",
         ),
     ]
     | Annotated[
-        TrainConfig,
+        TrainCommand,
         tyro.conf.subcommand(
             "report",
-            default=REPORT,
+            default=TrainCommand(REPORT),
             description="The report's algorithm as written (k relabelled copies stored per "
             "transition, raw inputs), protocol and settings.",
         ),
@@ -113,8 +114,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    config = tyro.cli(Command, args=argv, default=QUICK, description=__doc__)
-    if isinstance(config, TrainConfig | SweepConfig):
+    config = tyro.cli(
+        Command, args=argv, default=TrainCommand(QUICK), description=__doc__, registry=CLI_HELP
+    )
+    if isinstance(config, TrainCommand | SweepConfig):
         _name_versions_not_pinned()
     compile_cache.enable()
     drop_closed_loop_reports()  # the process's exception hooks: this entry point's to set
@@ -136,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
             return sweep_main(config, given)
         from mjxher.host.run import train  # which validates the settings first
 
-        summary = train(config)
+        summary = train(config.config, config.options)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -24,12 +24,13 @@ from benchmarks.common import time_compiled, write_results
 from mjxher.core.config import TrainConfig
 from mjxher.core.rollout import rollout
 from mjxher.core.trainer import Trainer, distinct_buffers
+from mjxher.host.options import CLI_HELP
 from mjxher.host.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
 class Args:
-    config: TrainConfig = TrainConfig(checkpoint=False)
+    config: TrainConfig = TrainConfig()
     """The run whose epoch is taken apart (the report's protocol by default)."""
     out: Path = Path("runs/benchmarks/epoch_breakdown")
     """Output path stem (.json and .md are written)."""
@@ -140,4 +141,4 @@ def _cost(compiled) -> dict:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(tyro.cli(Args, registry=CLI_HELP))

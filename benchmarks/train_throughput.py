@@ -20,13 +20,14 @@ import tyro
 from benchmarks.common import peak_memory_bytes, write_results
 from mjxher.core.config import TrainConfig
 from mjxher.host.grid import SweepConfig, expand
+from mjxher.host.options import CLI_HELP
 from mjxher.host.programs import Program
 from mjxher.host.provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)
 class Args:
-    base: TrainConfig = TrainConfig(checkpoint=False)
+    base: TrainConfig = TrainConfig()
     """The run that is replicated R times (seeds 0..R-1)."""
     runs: tuple[int, ...] = (1, 8, 32, 128, 512)
     """Numbers of vmapped runs."""
@@ -95,4 +96,4 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(tyro.cli(Args, registry=CLI_HELP))

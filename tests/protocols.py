@@ -3,14 +3,17 @@ the command line's flags (one program, compiled once per session and reused from
 persistent compile cache by subprocesses), and train.py's main run in this process."""
 
 import contextlib
+import dataclasses
 import importlib.util
 import io
 import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 from mjxher import TrainConfig
+from mjxher.host.options import RunOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -19,8 +22,29 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = TrainConfig(
     env="reacher-analytic", epochs=1, cycles=2, episodes=4, steps=10, updates=4,
     batch_size=32, eval_episodes=8, buffer_capacity=2_000, hidden_sizes=(32, 32),
-    checkpoint=False,
 )  # fmt: skip
+# TINY's runs and sweeps keep no checkpoints unless a test asks for them.
+NO_CHECKPOINTS = RunOptions(checkpoint=False)
+
+
+class Run(NamedTuple):
+    """A run as `mjxher.host.run.train` takes it, `train(*run, ...)`: settings, options."""
+
+    config: TrainConfig
+    options: RunOptions = NO_CHECKPOINTS
+
+    @property
+    def dir(self) -> Path:
+        return Path(self.options.out_dir) / self.options.run_name
+
+    def but(self, **changes) -> "Run":
+        """This run with settings or options changed, each where it belongs."""
+        option_names = {field.name for field in dataclasses.fields(RunOptions)}
+        options = {name: value for name, value in changes.items() if name in option_names}
+        config = {name: value for name, value in changes.items() if name not in option_names}
+        return Run(dataclasses.replace(self.config, **config),
+                   dataclasses.replace(self.options, **options))  # fmt: skip
+
 
 # Three runs of TINY's program, one per strategy: the sharded and one-process sweeps of
 # test_distributed and test_sweep (one program, so the shared compile cache holds it).

@@ -183,8 +183,7 @@ def test_targets_gives_no_verdict_for_a_report_run_stopped_early(tmp_path, capsy
 def test_epoch_breakdown_shares_add_up_without_the_part_timed_alone(tmp_path):
     # a tiny epoch of the closed-form Reacher: the accounting, not the figures
     config = TrainConfig(env="reacher-analytic", cycles=1, episodes=2, steps=5, updates=2,
-                         batch_size=8, eval_episodes=2, buffer_capacity=64,
-                         checkpoint=False)  # fmt: skip
+                         batch_size=8, eval_episodes=2, buffer_capacity=64)  # fmt: skip
     epoch_breakdown(BreakdownArgs(config=config, out=tmp_path / "breakdown"))
     written = json.loads((tmp_path / "breakdown.json").read_text())["rows"]
     rows = {row["stage"]: row for row in written}

@@ -7,6 +7,7 @@ import pytest
 from protocols import cli, one_error_line, train_process
 
 from mjxher.core.config import TrainConfig
+from mjxher.host.options import RunOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -17,9 +18,19 @@ run_cli = train_process
 def test_help_documents_every_option():
     out = run_cli("report", "--help")
     assert out.returncode == 0
-    for field in dataclasses.fields(TrainConfig):
+    for field in [*dataclasses.fields(TrainConfig), *dataclasses.fields(RunOptions)]:
         assert f"--{field.name.replace('_', '-')}" in out.stdout, field.name
     assert "(default: 40)" in out.stdout  # the report's epochs
+    assert "--checkpoint, --no-checkpoint" in out.stdout
+
+
+@pytest.mark.parametrize("command", ["quick", "sweep"])
+def test_help_says_what_a_default_of_none_stands_for(command):
+    """The core's settings carry these in plain metadata; the command line shows them."""
+    out = run_cli(command, "--help", COLUMNS="200").stdout  # each hint on one line
+    assert "(default: the env's: 0.015 reacher, 0.05 panda)" in out
+    assert "(default: -action size)" in out
+    assert "--out-dir PATH" in out and "--keep-checkpoints INT" in out
 
 
 BAD_RUN_VALUES = [
@@ -37,6 +48,7 @@ BAD_RUN_VALUES = [
     (["--seed", "-1"], "--seed must be in [0, 2**32)"),
     (["--run-name", ""], "--run-name is empty"),
     (["--run-name", "  "], "--run-name is empty"),
+    (["--keep-checkpoints", "0"], "--keep-checkpoints must be >= 1"),
     # Estimated from the state's shapes before compiling (44 TB: more than any machine).
     (["--env", "reacher-analytic", "--buffer-capacity", str(10**12)], "the run needs at least"),
 ]
@@ -46,6 +58,7 @@ BAD_SWEEP_VALUES = [
     (["--memory-limit-gb", "nan"], "--memory-limit-gb must be > 0"),
     (["--memory-limit-gb", "-2"], "--memory-limit-gb must be > 0"),
     (["--name", ""], "--name is empty"),
+    (["--keep-checkpoints", "0"], "--keep-checkpoints must be >= 1"),
     (["--seeds", "2", "--seed", str(2**32 - 1)], "--seed must be in [0, 2**32)"),
     (["--num-processes", "0"], "--num-processes must be >= 1"),
     (["--num-processes", "2", "--process-id", "2"], "--process-id must be in [0, --num"),

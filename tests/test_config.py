@@ -195,7 +195,7 @@ def test_every_program_setting_splits_programs(name, a, b):
 def test_the_program_key_holds_every_compiled_setting_and_no_resumable_one():
     base = TrainConfig()
     assert program_key(dataclasses.replace(base, batch_size=128)) != program_key(base)
-    for name, value in (("seed", 3), ("epochs", 7), ("run_name", "other")):
+    for name, value in (("seed", 3), ("epochs", 7)):
         assert program_key(dataclasses.replace(base, **{name: value})) == program_key(base)
 
 

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 from fresh_process import ROOT
-from protocols import THREE_STRATEGIES, TINY, TINY_FLAGS
+from protocols import NO_CHECKPOINTS, THREE_STRATEGIES, TINY, TINY_FLAGS
 
 from mjxher.host.grid import SweepConfig
 from mjxher.host.sweep import run_sweep
@@ -71,9 +71,11 @@ def test_a_sweep_over_two_processes_equals_the_same_sweep_in_one(tmp_path):
         for process in range(2)
     ]  # fmt: skip
     try:  # the one-process sweep trains here meanwhile
-        base = dataclasses.replace(TINY, epochs=1, out_dir=tmp_path)
+        base = dataclasses.replace(TINY, epochs=1)
+        options = dataclasses.replace(NO_CHECKPOINTS, out_dir=tmp_path)
         single = run_sweep(
-            SweepConfig(base=base, grid=THREE_STRATEGIES, name="one"), lambda *_: None
+            SweepConfig(base=base, options=options, grid=THREE_STRATEGIES, name="one"),
+            lambda *_: None,
         )
     except BaseException:
         for process in processes:

@@ -17,6 +17,7 @@ from protocols import cli, one_error_line, train_process
 
 from mjxher import TrainConfig, Trainer
 from mjxher.host.grid import SweepConfig
+from mjxher.host.options import RunOptions
 from mjxher.host.run import train
 from mjxher.host.sweep import run_sweep
 from mjxher.trained.evaluate import EvalConfig, find_run, restore_policy, saved_epochs
@@ -29,14 +30,15 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = TrainConfig(
     env="reacher-analytic", epochs=2, cycles=2, episodes=4, steps=10, updates=4,
     batch_size=32, eval_episodes=8, buffer_capacity=2_000, hidden_sizes=(32, 32),
-    keep_checkpoints=2, run_name="tiny",
 )  # fmt: skip
+OPTIONS = RunOptions(keep_checkpoints=2, run_name="tiny")
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("runs")
-    train(dataclasses.replace(TINY, out_dir=out), print_fn=lambda *_: None, tensorboard=False)
+    train(TINY, dataclasses.replace(OPTIONS, out_dir=out), print_fn=lambda *_: None,
+          tensorboard=False)  # fmt: skip
     return out / "tiny"
 
 
@@ -45,8 +47,9 @@ def sweep_dir(tmp_path_factory) -> Path:
     """Two runs in one program that differ in their threshold: 1.5 m is more than the arm
     can ever be from the target (0.21 + 0.2), so every episode of run 1 succeeds."""
     out = tmp_path_factory.mktemp("sweeps")
-    base = dataclasses.replace(TINY, epochs=1, out_dir=out)
-    run_sweep(SweepConfig(base=base, grid=("threshold=0.015,1.5",), name="sw"), lambda *_: None)
+    base = dataclasses.replace(TINY, epochs=1)
+    run_sweep(SweepConfig(base=base, options=RunOptions(out_dir=out), grid=("threshold=0.015,1.5",),
+                          name="sw"), lambda *_: None)  # fmt: skip
     return out / "sw"
 
 

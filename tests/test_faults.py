@@ -5,7 +5,6 @@ All on the tiny closed-form protocol: one program, compiled once for the session
 (subprocesses load it from the persistent compile cache)."""
 
 import contextlib
-import dataclasses
 import errno
 import io
 import json
@@ -28,6 +27,7 @@ from protocols import (
     ROOT,
     TINY,
     TINY_FLAGS,
+    Run,
     cli,
     largest_data_file,
     one_error_line,
@@ -41,7 +41,7 @@ from mjxher.host.lock import DirectoryLock
 from mjxher.host.run import train
 from mjxher.host.rundir import read_history
 
-SINGLE = dataclasses.replace(TINY, epochs=2, checkpoint=True)
+SINGLE = Run(TINY).but(epochs=2, checkpoint=True)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
 
 
@@ -57,14 +57,14 @@ def without_times(rows: list[dict]) -> list[dict]:
 def finished(tmp_path_factory):
     """A 2-epoch run trained straight: two checkpoints, two rows."""
     out = tmp_path_factory.mktemp("runs")
-    config = dataclasses.replace(SINGLE, out_dir=out, run_name="straight")
-    train(config, print_fn=quiet, tensorboard=False)
-    return config
+    run = SINGLE.but(out_dir=out, run_name="straight")
+    train(*run, print_fn=quiet, tensorboard=False)
+    return run
 
 
 def copy_of(finished, tmp_path, name="copy"):
-    shutil.copytree(finished.out_dir / finished.run_name, tmp_path / name)
-    return dataclasses.replace(finished, out_dir=tmp_path, run_name=name)
+    shutil.copytree(finished.dir, tmp_path / name)
+    return finished.but(out_dir=tmp_path, run_name=name)
 
 
 def snapshot(run_dir: Path) -> dict:
@@ -268,8 +268,8 @@ def test_sigterm_finishes_the_epoch_in_flight_and_the_resume_is_exact(cache_dir,
     assert command[:2] == ["python", "train.py"] and command[-2:] == ["--run-name", run_dir.name]
     code, out, _ = cli(*command[2:])
     assert code == 0 and f"resumed {run_dir} at epoch {done}" in out
-    straight = dataclasses.replace(SINGLE, epochs=4, out_dir=tmp_path / "straight")
-    train(straight, print_fn=quiet, tensorboard=False)
+    straight = SINGLE.but(epochs=4, out_dir=tmp_path / "straight")
+    train(*straight, print_fn=quiet, tensorboard=False)
     (straight_dir,) = (tmp_path / "straight").iterdir()
     assert without_times(read_history(run_dir)) == without_times(read_history(straight_dir))
 
@@ -414,7 +414,7 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(finished, tmp_path, d
     run_dir = tmp_path / "copy"
     damage(run_dir / "checkpoints" / "2")
     lines = []
-    summary = train(config, print_fn=lines.append, tensorboard=False)
+    summary = train(*config, print_fn=lines.append, tensorboard=False)
     skipped = [line for line in lines if line.startswith("skipped the checkpoint of epoch 2 (")]
     assert (
         len(skipped) == 1 and str(tmp_path / "copy" / "checkpoints-set-aside" / "2") in skipped[0]
@@ -422,7 +422,7 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(finished, tmp_path, d
     assert f"resumed {run_dir} at epoch 1" in lines
     assert summary["status"] == "finished"
     # Epoch 2 is computed again from epoch 1's state: the same numbers as before.
-    straight = read_history(finished.out_dir / finished.run_name)
+    straight = read_history(finished.dir)
     assert without_times(read_history(run_dir)) == without_times(straight)
     assert Checkpointer(run_dir / "checkpoints").all_steps() == [1, 2]
 
@@ -460,7 +460,7 @@ def test_a_damaged_metrics_jsonl_is_rebuilt_from_metrics_csv(finished, tmp_path,
     damage(run_dir / "metrics.jsonl")
     assert read_history(run_dir) == before  # the same numbers, read back from the CSV
     lines = []
-    summary = train(dataclasses.replace(config, epochs=3), print_fn=lines.append, tensorboard=False)
+    summary = train(*config.but(epochs=3), print_fn=lines.append, tensorboard=False)
     assert f"resumed {run_dir} at epoch 2" in lines and summary["status"] == "finished"
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     assert without_times(rows[:2]) == without_times(before) and len(rows) == 3
@@ -532,10 +532,10 @@ def test_a_full_disk_at_the_first_write_is_one_line_and_leaves_no_temporary(tmp_
      ({"env": "reacher"}, "--env (stored 'reacher-analytic', now 'reacher')")],
 )  # fmt: skip
 def test_a_resume_with_other_settings_is_refused_before_anything_changes(finished, change, named):
-    run_dir = finished.out_dir / finished.run_name
+    run_dir = finished.dir
     before = snapshot(run_dir)
     with pytest.raises(ConfigError) as error:
-        train(dataclasses.replace(finished, **change), print_fn=quiet, tensorboard=False)
+        train(*finished.but(**change), print_fn=quiet, tensorboard=False)
     assert named in str(error.value) and "--epochs" in str(error.value)  # what may change
     assert snapshot(run_dir) == before
 
@@ -555,9 +555,9 @@ def test_the_checkpoint_guards_its_settings_whatever_config_json_says(
     else:
         path.write_text(path.read_text().replace('"alpha": 0.05', '"alpha": 0.1'))
     before = snapshot(tmp_path / "copy")
-    changed = dataclasses.replace(config, alpha=0.1)
+    changed = config.but(alpha=0.1)
     with pytest.raises(ConfigError) as error:
-        train(changed, print_fn=quiet, tensorboard=False)
+        train(*changed, print_fn=quiet, tensorboard=False)
     if config_json != "null":  # (null is refused sooner, as no settings file)
         assert "the checkpoint of epoch 2" in str(error.value)
         assert "--alpha (stored 0.05, now 0.1)" in str(error.value)
@@ -566,7 +566,8 @@ def test_the_checkpoint_guards_its_settings_whatever_config_json_says(
 
 def test_the_command_line_refuses_other_settings_in_one_line(finished):
     code, _, err = cli("quick", *TINY_FLAGS, "--hidden-sizes", 64, 64, "--epochs", 3,
-                       "--out-dir", finished.out_dir, "--run-name", finished.run_name)  # fmt: skip
+                       "--out-dir", finished.options.out_dir, "--run-name",
+                       finished.options.run_name)  # fmt: skip
     assert code == 2 and "--hidden-sizes (stored [32, 32], now [64, 64])" in one_error_line(err)
 
 
@@ -587,7 +588,7 @@ def test_a_second_process_is_refused_until_the_first_ends_even_by_kill_9(finishe
     config = copy_of(finished, tmp_path)
     run_dir = tmp_path / "copy"
     with DirectoryLock(run_dir), pytest.raises(ConfigError, match=f"pid {os.getpid()}"):
-        train(config, print_fn=quiet, tensorboard=False)
+        train(*config, print_fn=quiet, tensorboard=False)
     lock_module = ROOT / "mjxher" / "host" / "lock.py"
     holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, lock_module, run_dir],
                               stdout=subprocess.PIPE, text=True)  # fmt: skip
@@ -595,14 +596,14 @@ def test_a_second_process_is_refused_until_the_first_ends_even_by_kill_9(finishe
         assert holder.stdout.readline() == "locked\n"
         before = snapshot(run_dir)
         with pytest.raises(ConfigError) as error:
-            train(config, print_fn=quiet, tensorboard=False)
+            train(*config, print_fn=quiet, tensorboard=False)
         assert f"{run_dir} is in use by another process (pid {holder.pid})" in str(error.value)
         assert snapshot(run_dir) == before
     finally:
         holder.kill()  # SIGKILL: no chance to clean up
         holder.wait()
         holder.stdout.close()
-    assert train(config, print_fn=quiet, tensorboard=False)["status"] == "finished"
+    assert train(*config, print_fn=quiet, tensorboard=False)["status"] == "finished"
 
 
 # Divergence.
@@ -630,8 +631,8 @@ def test_a_run_that_diverges_later_keeps_its_last_good_checkpoint(monkeypatch, t
         return real(sac_state) & (len(calls) < 2)
 
     monkeypatch.setattr(mjxher.host.programs, "finite_state_per_run", finite_until_epoch_2)
-    config = dataclasses.replace(SINGLE, epochs=3, out_dir=tmp_path, run_name="late")
-    summary = train(config, print_fn=quiet, tensorboard=False)
+    config = SINGLE.but(epochs=3, out_dir=tmp_path, run_name="late")
+    summary = train(*config, print_fn=quiet, tensorboard=False)
     assert summary["status"] == "diverged" and summary["epochs_done"] == 1
     assert summary["diverged"]["epoch"] == 2 and summary["diverged"]["quantities"] == ["parameters"]
     assert Checkpointer(tmp_path / "late" / "checkpoints").all_steps() == [1]

@@ -128,6 +128,38 @@ def test_the_library_layers_import_one_way():
     assert {path.parent.name for path in (ROOT / "mjxher").glob("*/*.py")} == set(LAYERS)
 
 
+# What the compiled core must not load: the command line's parser, and the host's layer.
+NOT_IN_THE_CORE = ("tyro", "mjxher.host")
+
+
+def test_the_core_names_neither_the_command_line_nor_the_host():
+    """mjxher.core is the algorithm alone: no module of it imports tyro or mjxher.host,
+    at any depth (a lazy import counts too)."""
+    offenders = [f"{path.relative_to(ROOT)}: {name}"
+                 for path in sorted((ROOT / "mjxher" / "core").rglob("*.py"))
+                 for name in _imported_names(path)
+                 if any(name == banned or name.startswith(banned + ".")
+                        for banned in NOT_IN_THE_CORE)]  # fmt: skip
+    assert not offenders, offenders
+
+
+def test_importing_the_core_and_every_env_loads_neither_tyro_nor_the_host():
+    """Nor does anything the core imports (envs, flax, brax, ...) bring them in."""
+    loaded = run_script(
+        "import importlib, json, pkgutil, sys\n"
+        "import envs, mjxher.core\n"
+        "for info in pkgutil.walk_packages(mjxher.core.__path__, 'mjxher.core.'):\n"
+        "    importlib.import_module(info.name)\n"
+        "for name in envs.ENV_NAMES:\n"
+        "    envs.env_class(name)\n"
+        f"banned = {NOT_IN_THE_CORE!r}\n"
+        "print(json.dumps(sorted(m for m in sys.modules\n"
+        "                        if any(m == b or m.startswith(b + '.') for b in banned))))",
+        JAX_PLATFORMS="cpu",
+    )
+    assert loaded == [], loaded
+
+
 def test_plotting_and_export_load_neither_the_trainer_nor_the_envs():
     loaded = run_script(
         "import json, sys, mjxher.trained.plot, mjxher.trained.export\n"

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from protocols import ROOT, TINY
+from protocols import NO_CHECKPOINTS, ROOT, TINY
 
 from benchmarks.merge_sweeps import merge
 from mjxher import ConfigError
@@ -28,12 +28,12 @@ def study(tmp_path_factory):
     """strategy=final,future x 2 seeds as one sweep (one program of 4 runs), and as two
     sweeps of one strategy each (a program of 2 runs, compiled once for both)."""
     out = tmp_path_factory.mktemp("study")
-    base = dataclasses.replace(TINY, epochs=2, out_dir=out)
+    options = dataclasses.replace(NO_CHECKPOINTS, out_dir=out)
+    study = SweepConfig(base=dataclasses.replace(TINY, epochs=2), options=options, seeds=2)
     quiet = lambda *_: None  # noqa: E731
-    run_sweep(SweepConfig(base=base, grid=("strategy=final,future",), seeds=2, name="one"), quiet)
+    run_sweep(dataclasses.replace(study, grid=("strategy=final,future",), name="one"), quiet)
     for strategy in ("final", "future"):
-        grid = (f"strategy={strategy}",)
-        run_sweep(SweepConfig(base=base, grid=grid, seeds=2, name=strategy), quiet)
+        run_sweep(dataclasses.replace(study, grid=(f"strategy={strategy}",), name=strategy), quiet)
     return out
 
 

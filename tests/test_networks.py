@@ -10,6 +10,7 @@ from jax.flatten_util import ravel_pytree
 
 from mjxher import TrainConfig
 from mjxher.core.networks import Actor, TwinCritic
+from mjxher.host.options import RunOptions
 from mjxher.host.run import train
 
 
@@ -54,9 +55,10 @@ def test_a_bfloat16_run_trains_through_the_whole_trainer(tmp_path):
     config = TrainConfig(
         env="reacher-analytic", hidden_dtype="bfloat16", epochs=1, cycles=2, episodes=4,
         steps=10, updates=4, batch_size=32, eval_episodes=8, buffer_capacity=2_000,
-        hidden_sizes=(32, 32), checkpoint=False, out_dir=tmp_path, run_name="bf16",
+        hidden_sizes=(32, 32),
     )  # fmt: skip
-    summary = train(config, print_fn=lambda *_: None, tensorboard=False)
+    options = RunOptions(checkpoint=False, out_dir=tmp_path, run_name="bf16")
+    summary = train(config, options, print_fn=lambda *_: None, tensorboard=False)
     lines = (tmp_path / "bf16" / "metrics.jsonl").read_text().splitlines()
     metrics = [json.loads(line) for line in lines]
     assert len(metrics) == 1 and summary["status"] == "finished"

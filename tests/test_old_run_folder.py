@@ -14,6 +14,7 @@ import pytest
 from protocols import TINY
 
 from mjxher import Trainer
+from mjxher.host.options import RunOptions
 from mjxher.host.run import train
 from mjxher.host.rundir import read_history
 from mjxher.trained.evaluate import find_run, restore_policy
@@ -22,7 +23,7 @@ from mjxher.trained.export import main as export_main
 from mjxher.trained.policy import NumpyPolicy
 
 OLD = Path(__file__).parent / "reference" / "run_unbatched"
-CONFIG = dataclasses.replace(TINY, epochs=2, checkpoint=True)
+CONFIG = dataclasses.replace(TINY, epochs=2)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
 
 
@@ -48,9 +49,9 @@ def resumed(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")
     shutil.copytree(OLD, out / "old")
     lines = []
-    summary = train(dataclasses.replace(CONFIG, out_dir=out, run_name="old"),
-                    print_fn=lines.append, tensorboard=False)  # fmt: skip
-    train(dataclasses.replace(CONFIG, out_dir=out, run_name="straight"), print_fn=quiet,
+    summary = train(CONFIG, RunOptions(out_dir=out, run_name="old"), print_fn=lines.append,
+                    tensorboard=False)  # fmt: skip
+    train(CONFIG, RunOptions(out_dir=out, run_name="straight"), print_fn=quiet,
           tensorboard=False)  # fmt: skip
     return out, lines, summary
 

@@ -10,9 +10,10 @@ import json
 import math
 
 import pytest
-from protocols import TINY
+from protocols import NO_CHECKPOINTS, TINY
 
 from mjxher import TrainConfig
+from mjxher.host.options import RunOptions
 from mjxher.host.run import train
 
 
@@ -22,11 +23,11 @@ def test_her_reaches_90_percent_after_one_report_epoch(tmp_path):
     # episodes instead of 500 to keep the CPU time down. The report: 100% from epoch 1;
     # measured here 100%.
     config = TrainConfig(
-        env="panda-reach-analytic", epochs=1, eval_episodes=200, out_dir=tmp_path,
-        run_name="panda", checkpoint=False,
+        env="panda-reach-analytic", epochs=1, eval_episodes=200,
     )  # fmt: skip
+    options = RunOptions(out_dir=tmp_path, run_name="panda", checkpoint=False)
     lines = []
-    summary = train(config, print_fn=lines.append, tensorboard=False)
+    summary = train(config, options, print_fn=lines.append, tensorboard=False)
     print("\n".join(lines))
     assert summary["final_success_rate"] >= 0.9
 
@@ -35,9 +36,9 @@ def test_her_reaches_90_percent_after_one_report_epoch(tmp_path):
 def test_the_trainer_runs_the_panda_end_to_end(tmp_path):
     """The tiny protocol on the Panda: an epoch's rollouts, relabelling, updates and
     evaluation with its 9-entry observations, 3-D goals and 3-D actions."""
-    config = dataclasses.replace(TINY, env="panda-reach-analytic", out_dir=tmp_path,
-                                 run_name="tiny-panda")  # fmt: skip
-    summary = train(config, print_fn=lambda *_: None, tensorboard=False)
+    config = dataclasses.replace(TINY, env="panda-reach-analytic")
+    options = dataclasses.replace(NO_CHECKPOINTS, out_dir=tmp_path, run_name="tiny-panda")
+    summary = train(config, options, print_fn=lambda *_: None, tensorboard=False)
     assert summary["status"] == "finished" and summary["epochs_done"] == 1
     (row,) = [json.loads(line) for line in (tmp_path / "tiny-panda" / "metrics.jsonl").open()]
     for name in ("critic_loss", "actor_loss", "q_mean", "entropy", "eval_final_distance"):

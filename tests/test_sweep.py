@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from fresh_process import run_script
 from protocols import (
+    NO_CHECKPOINTS,
     THREE_STRATEGIES,
     TINY,
     TINY_FLAGS,
@@ -30,6 +31,7 @@ from protocols import (
 from mjxher import ConfigError
 from mjxher.host.grid import SweepConfig, expand, group_runs
 from mjxher.host.lock import DirectoryLock
+from mjxher.host.options import RunOptions
 from mjxher.host.programs import Program
 from mjxher.host.run import train
 from mjxher.host.sweep import run_sweep
@@ -134,8 +136,8 @@ def stopped_and_resumed(tmp_path_factory):
     stopped_timings = json.loads((sweep_dir / "timings.json").read_text())
     resume = shlex.split(stopped.splitlines()[-1].removeprefix("resume with: "))
     resumed_code, resumed, _ = cli(*resume[2:])
-    base = dataclasses.replace(TINY, epochs=2, checkpoint=True, out_dir=out)
-    sweep = SweepConfig(base=base, grid=GRID, name=sweep_dir.name)
+    base = dataclasses.replace(TINY, epochs=2)
+    sweep = SweepConfig(base=base, options=RunOptions(out_dir=out), grid=GRID, name=sweep_dir.name)
     straight = run_sweep(dataclasses.replace(sweep, name="straight"), lambda *_: None)
     result = {"dir": str(sweep_dir), "rows": read_rows(sweep_dir / "results.csv")}
     return SimpleNamespace(sweep=sweep, argv=argv, code=code, stopped=stopped,
@@ -154,9 +156,9 @@ def test_sweep_row_equals_the_single_run_with_its_settings(sweep_result, tmp_pat
     sweep, result = sweep_result
     runs = expand(sweep)
     for index in (0, 7):  # future, alpha 0.05, sparse; final, alpha 0.2, dense
-        run = dataclasses.replace(runs[index], epochs=1, checkpoint=False, out_dir=tmp_path,
-                                  run_name=f"single{index}")  # fmt: skip
-        train(run, print_fn=lambda *_: None, tensorboard=False)
+        run = dataclasses.replace(runs[index], epochs=1)
+        options = dataclasses.replace(NO_CHECKPOINTS, out_dir=tmp_path, run_name=f"single{index}")
+        train(run, options, print_fn=lambda *_: None, tensorboard=False)
         single = json.loads((tmp_path / f"single{index}" / "metrics.jsonl").read_text())
         row = next(r for r in result["rows"] if r["run"] == index)
         for name in COMPARED:
@@ -199,8 +201,8 @@ def test_a_sweep_whose_results_csv_was_cut_resumes_to_the_same_rows(sweep_result
     text = (copy / "results.csv").read_text()
     (copy / "results.csv").write_text(text[: len(text) - 40])
     lines = []
-    again = run_sweep(dataclasses.replace(sweep, base=dataclasses.replace(
-        sweep.base, out_dir=tmp_path), name=copy.name), lines.append)  # fmt: skip
+    again = run_sweep(dataclasses.replace(sweep, options=dataclasses.replace(
+        sweep.options, out_dir=tmp_path), name=copy.name), lines.append)  # fmt: skip
     assert any("resumed at epoch 1" in line for line in lines), lines
     untimed = lambda rows: [{k: v for k, v in r.items() if k != "epoch_seconds"} for r in rows]  # noqa: E731
     assert sorted(untimed(again["rows"]), key=str) == sorted(untimed(result["rows"]), key=str)
@@ -274,12 +276,15 @@ def test_a_second_process_on_a_sweep_is_refused(stopped_and_resumed):
 def test_a_diverging_run_is_marked_and_the_others_are_unharmed(tmp_path):
     """One absurd learning rate among 8 runs: its runs are marked diverged in both tables,
     and every other run's results are bit for bit those of a sweep without it."""
-    base = dataclasses.replace(TINY, epochs=2, out_dir=tmp_path)
+    base = dataclasses.replace(TINY, epochs=2)
+    options = dataclasses.replace(NO_CHECKPOINTS, out_dir=tmp_path)
     grids = {rate: ("strategy=future,final", "alpha=0.05,0.2", f"learning_rate=3e-4,{rate}")
              for rate in ("1e3", "1e-3")}  # fmt: skip
     messages = []
-    absurd = run_sweep(SweepConfig(base=base, grid=grids["1e3"], name="absurd"), messages.append)
-    sane = run_sweep(SweepConfig(base=base, grid=grids["1e-3"], name="sane"), lambda *_: None)
+    absurd = run_sweep(SweepConfig(base=base, options=options, grid=grids["1e3"], name="absurd"),
+                       messages.append)  # fmt: skip
+    sane = run_sweep(SweepConfig(base=base, options=options, grid=grids["1e-3"], name="sane"),
+                     lambda *_: None)  # fmt: skip
     absurd_runs = [index for index, run in enumerate(expand(SweepConfig(base=base,
                    grid=grids["1e3"]))) if run.learning_rate == 1e3]  # fmt: skip
     assert absurd["diverged"] == absurd_runs == [1, 3, 5, 7] and sane["diverged"] == []
@@ -300,9 +305,12 @@ SHARDED_SCRIPT = """
 import json, sys
 from mjxher import TrainConfig
 from mjxher.host.grid import SweepConfig
+from mjxher.host.options import RunOptions
 from mjxher.host.sweep import run_sweep
-base = TrainConfig(**json.loads(sys.argv[1]), out_dir=sys.argv[2])
-sweep = SweepConfig(base=base, grid=tuple(json.loads(sys.argv[3])), devices=4, name="d4")
+base = TrainConfig(**json.loads(sys.argv[1]))
+options = RunOptions(out_dir=sys.argv[2], checkpoint=False)
+sweep = SweepConfig(base=base, options=options, grid=tuple(json.loads(sys.argv[3])), devices=4,
+                    name="d4")
 print(json.dumps(run_sweep(sweep, print_fn=lambda *_: None)["rows"]))
 """
 
@@ -312,13 +320,14 @@ def test_sharded_sweep_equals_unsharded(tmp_path):
     """Three runs over four CPU devices of one process (one padding run), in a fresh
     process, against one device here (test_distributed's one-process sweep)."""
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
-    settings = {k: v for k, v in dataclasses.asdict(TINY).items() if k != "out_dir"}
+    settings = dataclasses.asdict(TINY)
     grid = json.dumps(THREE_STRATEGIES)
     sharded = run_script(
         SHARDED_SCRIPT, json.dumps(settings), tmp_path, grid, XLA_FLAGS=flags, JAX_PLATFORMS="cpu"
     )
-    base = dataclasses.replace(TINY, out_dir=tmp_path)
-    single = run_sweep(SweepConfig(base=base, grid=THREE_STRATEGIES, name="d1"), lambda *_: None)
+    options = dataclasses.replace(NO_CHECKPOINTS, out_dir=tmp_path)
+    single = run_sweep(SweepConfig(base=TINY, options=options, grid=THREE_STRATEGIES, name="d1"),
+                       lambda *_: None)  # fmt: skip
     assert len(sharded) == len(single["rows"]) == 3
     for a, b in zip(sharded, single["rows"], strict=True):
         for name in COMPARED:

@@ -12,23 +12,25 @@ import pytest
 from protocols import TINY
 
 from mjxher import TrainConfig, Trainer
+from mjxher.host.options import RunOptions
 from mjxher.host.run import train
 
 # A reduced protocol on the closed-form Reacher at the task's threshold (the env's
 # default, 1.5 cm): 120 cycles of 16 episodes in 6 epochs, with smaller networks and a
 # higher learning rate than the report's, which learn in fewer CPU seconds.
 REDUCED = dict(env="reacher-analytic", epochs=6, cycles=20, hidden_sizes=(64, 64),
-               learning_rate=1e-3, eval_episodes=200, run_name="run")  # fmt: skip
+               learning_rate=1e-3, eval_episodes=200)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")
-    config = TrainConfig(out_dir=out, **REDUCED)
+    config = TrainConfig(**REDUCED)
     lines = []
-    summary = train(config, print_fn=lines.append, tensorboard=False)
+    summary = train(config, RunOptions(out_dir=out, run_name="run"), print_fn=lines.append,
+                    tensorboard=False)  # fmt: skip
     print("\n".join(lines))
-    return config, summary
+    return config, out / "run", summary
 
 
 def untrained_success(config: TrainConfig) -> float:
@@ -40,7 +42,7 @@ def untrained_success(config: TrainConfig) -> float:
 
 
 def test_sac_her_learns_the_task_threshold_far_above_the_untrained_policy(trained):
-    config, summary = trained
+    config, _, summary = trained
     assert config.resolved_threshold == 0.015
     before = untrained_success(config)
     after = summary["final_success_rate"]
@@ -50,8 +52,7 @@ def test_sac_her_learns_the_task_threshold_far_above_the_untrained_policy(traine
 
 
 def test_run_directory_holds_settings_metrics_and_summary(trained):
-    config, summary = trained
-    run_dir = config.out_dir / "run"
+    config, run_dir, summary = trained
     settings = json.loads((run_dir / "config.json").read_text())
     assert settings["env"] == "reacher-analytic" and settings["strategy"] == "future"
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
@@ -65,12 +66,13 @@ def test_run_directory_holds_settings_metrics_and_summary(trained):
 
 
 def test_a_stopped_run_resumes_from_its_checkpoint(trained):
-    config, _ = trained
+    config, run_dir, _ = trained
     lines = []
-    longer = TrainConfig(out_dir=config.out_dir, **{**REDUCED, "epochs": config.epochs + 1})
-    summary = train(longer, print_fn=lines.append, tensorboard=False)
+    longer = dataclasses.replace(config, epochs=config.epochs + 1)
+    options = RunOptions(out_dir=run_dir.parent, run_name=run_dir.name)
+    summary = train(longer, options, print_fn=lines.append, tensorboard=False)
     assert any("resumed" in line and f"epoch {config.epochs}" in line for line in lines)
-    rows = (config.out_dir / "run" / "metrics.jsonl").read_text().splitlines()
+    rows = (run_dir / "metrics.jsonl").read_text().splitlines()
     assert [json.loads(row)["epoch"] for row in rows] == list(range(1, config.epochs + 2))
     assert summary["epochs_done"] == config.epochs + 1
 
@@ -81,7 +83,6 @@ OPTIONS = TrainConfig(
     env="reacher-analytic", learn_alpha=True, relabel="insert", strategy="future", k=2,
     normalize_observations=True, epochs=1, cycles=2, episodes=4, steps=20, updates=4,
     batch_size=32, eval_episodes=8, buffer_capacity=2_000, hidden_sizes=(32, 32),
-    checkpoint=False,
 )  # fmt: skip
 
 

@@ -1,4 +1,7 @@
-"""Run settings, and the one declaration of which are compiled in and which are traced.
+"""A run's settings, and the one declaration of which are compiled in and which are traced.
+
+These are the algorithm's settings only, plain values with no command-line parser: where
+a run's files go and how it keeps checkpoints are the host's (`mjxher.host.options`).
 
 Each `TrainConfig` field says its role in its metadata (`traced`, `program`, or
 neither): traced settings (`HParams`) may differ between runs vmapped in one compiled
@@ -15,12 +18,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
-from typing import Annotated, Literal, get_args
+from typing import Literal, get_args
 
 import flax.struct
 import jax.numpy as jnp
-import tyro
 
 from envs import ENV_NAMES, env_class, make_env
 from envs.base import CONTROLS, Control
@@ -42,18 +43,25 @@ class ConfigError(ValueError):
 
 
 TRACED, PROGRAM = "traced", "program"
+# A field's metadata key for what its default (None) stands for, as `--help` says it: the
+# command line turns it into its help (mjxher.host.options), the core knows no parser.
+DEFAULT_MEANS = "default_means"
 
 
-def _setting(default, role: str, *, static_in_insert_mode=False, hparam=None, traced=None):
+def _setting(default, role: str, *, static_in_insert_mode=False, hparam=None, traced=None,
+             default_means=None):  # fmt: skip
     """A field with its role: `traced` (may differ per vmapped run) or `program`.
 
     A traced setting enters `HParams` as the field `hparam` (default: its own name) with
     the value `traced(config)` (default: the setting as float32); `static_in_insert_mode`
-    marks one that insert-time relabelling compiles in instead.
+    marks one that insert-time relabelling compiles in instead. `default_means`: what a
+    default of None stands for (`DEFAULT_MEANS`).
     """
     metadata = {"role": role, "static_in_insert_mode": static_in_insert_mode}
     if role == TRACED:
         metadata.update(hparam=hparam, traced=traced)
+    if default_means is not None:
+        metadata[DEFAULT_MEANS] = default_means
     return dataclasses.field(default=default, metadata=metadata)
 
 
@@ -122,10 +130,9 @@ class TrainConfig:
     (gripper free, 4-D action: carry a cube to a goal on or above the table)."""
     reward: RewardType = _setting("sparse", TRACED, hparam="dense", traced=_is_dense)
     """Reward: sparse 0/-1 within the threshold, or dense -distance."""
-    threshold: Annotated[
-        float | None,
-        tyro.conf.arg(help_behavior_hint="(default: the env's: 0.015 reacher, 0.05 panda)"),
-    ] = _setting(None, TRACED, traced=_threshold)
+    threshold: float | None = _setting(
+        None, TRACED, traced=_threshold, default_means="the env's: 0.015 reacher, 0.05 panda"
+    )
     """Success threshold delta in metres."""
     control: Control = _setting("ee", PROGRAM)
     """Panda control: ee (action x 0.05 m moves the end effector, IK on the device) or joints
@@ -172,9 +179,9 @@ class TrainConfig:
     """Entropy coefficient (the initial value when it is learned)."""
     learn_alpha: bool = False
     """Learn alpha towards the target entropy instead of keeping it fixed."""
-    target_entropy: Annotated[
-        float | None, tyro.conf.arg(help_behavior_hint="(default: -action size)")
-    ] = None
+    target_entropy: float | None = dataclasses.field(
+        default=None, metadata={DEFAULT_MEANS: "-action size"}
+    )
     """Target entropy for a learned alpha."""
     grasp_start: float = _setting(0.0, TRACED)
     """Share of training episodes that start with the cube held in the closed gripper in the
@@ -184,14 +191,6 @@ class TrainConfig:
     """Normalise network inputs by running mean and std, clipped to +-5 (OpenAI HER's practice)."""
     seed: int = 0
     """Random seed: network init, env resets, exploration and sampling."""
-    out_dir: Path = Path("runs")
-    """Directory under which the run directory is made."""
-    run_name: str | None = None
-    """Run directory name (default: env-strategy-k-seed and a timestamp)."""
-    checkpoint: bool = True
-    """Save the whole training state after every epoch; a rerun of the same run resumes."""
-    keep_checkpoints: int = 2
-    """Checkpoints kept (the newest epochs); a damaged newest one falls back to the one before."""
 
     def validate(self) -> None:
         """Raise `ConfigError` for any setting that cannot work, before anything compiles."""
@@ -212,8 +211,6 @@ class TrainConfig:
                 )
         if not 0 <= self.seed < SEED_LIMIT:
             raise ConfigError(f"--seed must be in [0, 2**32), got {self.seed}")
-        if self.run_name is not None and not self.run_name.strip():
-            raise ConfigError("--run-name is empty; give a name, or leave it out for the default")
         if self.k < 0:
             raise ConfigError(f"--k must be >= 0, got {self.k}")
         if self.k == 0 and self.strategy in her.STRATEGIES_WITH_K:
@@ -232,8 +229,6 @@ class TrainConfig:
                 raise ConfigError(
                     f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}"
                 )
-        if self.keep_checkpoints < 1:
-            raise ConfigError(f"--keep-checkpoints must be >= 1, got {self.keep_checkpoints}")
         if self.eval_episodes < 1:
             raise ConfigError(f"--eval-episodes must be >= 1, got {self.eval_episodes}")
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:

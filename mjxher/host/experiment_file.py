@@ -56,13 +56,15 @@ def file_options(path: Path) -> list[str]:
 def _sweep_options() -> set[str]:
     from mjxher.host.grid import SweepConfig
 
-    return {field.name for field in dataclasses.fields(SweepConfig) if field.name != "base"}
+    nested = ("base", "options")  # the [run] table's
+    return {field.name for field in dataclasses.fields(SweepConfig) if field.name not in nested}
 
 
 def _run_options() -> set[str]:
     from mjxher.core.config import TrainConfig
+    from mjxher.host.options import RunOptions
 
-    return {field.name for field in dataclasses.fields(TrainConfig)}
+    return {field.name for cls in (TrainConfig, RunOptions) for field in dataclasses.fields(cls)}
 
 
 def _check_keys(path: Path, table: dict, known: set[str], where: str) -> None:

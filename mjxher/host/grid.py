@@ -24,6 +24,7 @@ from mjxher.core.config import (
 )
 from mjxher.core.config import TRACED as TRACED_ROLE
 from mjxher.host.memory import cuda_plugin_installed, host_bytes
+from mjxher.host.options import RunOptions
 from mjxher.host.rundir import MAY_CHANGE_ON_RESUME
 
 
@@ -58,6 +59,9 @@ class SweepConfig:
 
     base: Annotated[TrainConfig, tyro.conf.arg(name="")] = TrainConfig()
     """The settings every run starts from."""
+    options: Annotated[RunOptions, tyro.conf.arg(name="")] = RunOptions()
+    """Where the sweep's directory is (under --out-dir; --name names it), how it keeps
+    checkpoints."""
     grid: tuple[str, ...] = ()
     """Axes as name=v1,v2,...: strategy, k, alpha, learning_rate, gamma, tau, threshold, reward
     (traced: one program), env, control, relabel, hidden_dtype, normalize_observations
@@ -85,6 +89,7 @@ class SweepConfig:
 def check_options(sweep: SweepConfig) -> None:
     """Raise `ConfigError` for a sweep's own option that cannot work (the runs' settings
     are TrainConfig.validate's)."""
+    sweep.options.validate()
     if sweep.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
     if sweep.devices is not None and sweep.devices < 1:

@@ -21,6 +21,7 @@ from mjxher.host.checkpoint import Checkpointer
 from mjxher.host.epochs import DeferredWrite, FolderRecord, ProgramRecord, RunEpoch, train_programs
 from mjxher.host.grid import SweepConfig
 from mjxher.host.logger import MetricsWriter, rewrite_metrics
+from mjxher.host.options import RunOptions, options_to_json
 from mjxher.host.programs import Program
 from mjxher.host.provenance import provenance
 from mjxher.host.resume import RUN, ProgramOnDisk, check_resume
@@ -42,27 +43,33 @@ def default_run_name(config: TrainConfig) -> str:
     return f"{config.env}-{config.strategy}-k{config.k}-seed{config.seed}-{stamp}"
 
 
-def train(config: TrainConfig, print_fn=print, tensorboard: bool = True) -> dict:
-    """Run `config` to the end (or resume it), writing everything into its run directory.
+def train(config: TrainConfig, options: RunOptions | None = None, print_fn=print,
+          tensorboard: bool = True) -> dict:  # fmt: skip
+    """Run `config` to the end (or resume it), writing everything into its run directory
+    (`options`: where it is, how it keeps checkpoints; default `RunOptions()`).
 
     Returns the summary (also in `summary.json`), whose status is finished, interrupted
     (SIGINT), terminated (SIGTERM) or diverged. Raises `ConfigError` for what it refuses
     before training (a bad name or directory, one in use, a resume with other settings)
     and `RunError` for a fault during the run (a failed save, no readable checkpoint)."""
+    options = RunOptions() if options is None else options
     config.validate()
-    name = check_name(config.run_name or default_run_name(config), "--run-name")
-    run_dir = Path(config.out_dir) / name
-    config = dataclasses.replace(config, run_name=name)
+    options.validate()
+    name = check_name(options.run_name or default_run_name(config), "--run-name")
+    run_dir = Path(options.out_dir) / name
+    options = dataclasses.replace(options, run_name=name)
     program = Program.of_run(config)
     program.check_memory()  # before the directory is touched, as a sweep's
     lock = open_directory(run_dir, RUN.flag)
     try:
         with StopSignals() as stop:
-            checkpointer = Checkpointer(run_dir / "checkpoints", config.keep_checkpoints,
-                                        enabled=config.checkpoint, configs=[config])  # fmt: skip
+            checkpointer = Checkpointer(run_dir / "checkpoints", options.keep_checkpoints,
+                                        enabled=options.checkpoint, configs=[config])  # fmt: skip
             on_disk = ProgramOnDisk([0], 0, checkpointer.directory)
-            history = check_resume(run_dir, RUN, SweepConfig(base=config), [on_disk], [])
-            record = RunRecord(config, run_dir, history, checkpointer, print_fn, tensorboard)
+            history = check_resume(run_dir, RUN, SweepConfig(base=config, options=options),
+                                   [on_disk], [])  # fmt: skip
+            record = RunRecord(config, options, run_dir, history, checkpointer, print_fn,
+                               tensorboard)  # fmt: skip
             train_programs([(program, checkpointer, record)], record, stop, print_fn)
             return record.summary
     finally:
@@ -73,9 +80,10 @@ class RunRecord(ProgramRecord, FolderRecord):
     """What a single run writes: `config.json`, a row per epoch in `metrics.jsonl`,
     `metrics.csv` and TensorBoard, its progress line, and `summary.json` at the end."""
 
-    def __init__(self, config: TrainConfig, run_dir: Path, history: list[dict],
-                 checkpointer: Checkpointer, print_fn, tensorboard: bool):  # fmt: skip
-        self.config, self.run_dir, self.history = config, run_dir, history
+    def __init__(self, config: TrainConfig, options: RunOptions, run_dir: Path,
+                 history: list[dict], checkpointer: Checkpointer, print_fn,
+                 tensorboard: bool):  # fmt: skip
+        self.config, self.options, self.run_dir, self.history = config, options, run_dir, history
         self.print_fn, self.tensorboard = print_fn, tensorboard
         self.name = str(run_dir)
         self.start_over = (f"delete {checkpointer.directory} and {run_dir / 'metrics.jsonl'} "
@@ -91,7 +99,9 @@ class RunRecord(ProgramRecord, FolderRecord):
         if done:
             del self.history[done:]
             self.print_fn(f"resumed {self.run_dir} at epoch {done}")
-        write_json(self.run_dir / "config.json", config_to_json(self.config))
+        # The settings, and where and how it ran, as every version wrote them.
+        settings = {**config_to_json(self.config), **options_to_json(self.options)}
+        write_json(self.run_dir / "config.json", settings)
         rewrite_metrics(self.run_dir, self.history)  # drops rows of epochs no checkpoint holds
         self.writer = MetricsWriter(self.run_dir, tensorboard=self.tensorboard)
 

@@ -20,8 +20,9 @@ from mjxher.core.config import ConfigError, TrainConfig
 from mjxher.host.lock import DirectoryInUse, DirectoryLock
 
 # Settings that may differ between a stopped run and the command that resumes it: how
-# long it trains, how it keeps checkpoints, and where its directory is. Every other
-# setting shapes the training itself, and a resume that changed one would mix two runs.
+# long it trains, and its options (mjxher.host.options.RunOptions: how it keeps
+# checkpoints, where its directory is). Every other setting shapes the training itself,
+# and a resume that changed one would mix two runs.
 MAY_CHANGE_ON_RESUME = ("epochs", "checkpoint", "keep_checkpoints", "out_dir", "run_name")
 
 
@@ -118,7 +119,8 @@ def _of_its_kind(value, default) -> bool:
 
 
 def config_from_json(saved: dict, source: str = "config.json") -> TrainConfig:
-    """The TrainConfig that `config_to_json` wrote (unknown keys are ignored); a
+    """The TrainConfig that `config_to_json` wrote (unknown keys, such as the run's
+    options beside it, are ignored); a
     `ConfigError` naming `source` for a value that is not of its setting's kind."""
     fields = {field.name: field for field in dataclasses.fields(TrainConfig)}
     settings = {name: value for name, value in saved.items() if name in fields}
@@ -126,8 +128,6 @@ def config_from_json(saved: dict, source: str = "config.json") -> TrainConfig:
         if not _of_its_kind(value, fields[name].default):
             raise ConfigError(f"{source} is damaged: {name} is {json.dumps(value)}, not a "
                               f"value of its kind (default {fields[name].default!r})")  # fmt: skip
-    if "out_dir" in settings:
-        settings["out_dir"] = Path(settings["out_dir"])
     if "hidden_sizes" in settings:
         settings["hidden_sizes"] = tuple(settings["hidden_sizes"])
     return TrainConfig(**settings)

@@ -29,6 +29,7 @@ from mjxher.host.grid import (
     parse_grid,
     run_settings,
 )
+from mjxher.host.options import options_to_json
 from mjxher.host.programs import Program
 from mjxher.host.provenance import provenance
 from mjxher.host.resume import SWEEP, ProgramOnDisk, check_resume
@@ -161,7 +162,7 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
         raise ConfigError(f"--devices {sweep.devices}: only {len(jax.devices())} are available")
     is_main = jax.process_index() == 0
     name = check_name(sweep.name or time.strftime("sweep-%Y%m%d-%H%M%S"), SWEEP.flag)
-    out = Path(sweep.base.out_dir) / name
+    out = Path(sweep.options.out_dir) / name
     limit = sweep.memory_limit_gb * 2**30 if sweep.memory_limit_gb else None
     programs = [(key, Program([runs[i] for i in idx], devices), idx)
                 for key, idx in groups.items()]  # fmt: skip
@@ -176,10 +177,10 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
 
 
 def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> dict:
-    base = sweep.base
+    base, options = sweep.base, sweep.options
     settings = [run_settings(r) for r in runs]
     checkpointers = [Checkpointer(out / "checkpoints" / f"program-{number}",
-                                  base.keep_checkpoints, enabled=base.checkpoint,
+                                  options.keep_checkpoints, enabled=options.checkpoint,
                                   configs=program.runs)
                      for number, (_, program, _) in enumerate(programs)]  # fmt: skip
     on_disk = [ProgramOnDisk(indices, program.padded, checkpointer.directory)
@@ -194,7 +195,8 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
     def begin() -> None:  # not before: a resume refused or unrestorable changes no file
         if jax.process_index() == 0:
             write_json(out / "sweep.json", {
-                "base": config_to_json(base), "grid": list(sweep.grid), "seeds": sweep.seeds,
+                "base": {**config_to_json(base), **options_to_json(options)},
+                "grid": list(sweep.grid), "seeds": sweep.seeds,
                 "runs": settings, "devices": len(devices), "memory_plan": plans, **provenance(),
             })  # fmt: skip
 
