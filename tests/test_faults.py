@@ -36,8 +36,10 @@ from protocols import (
 )
 
 from mjxher import ConfigError
-from mjxher.host.checkpoint import Checkpointer
+from mjxher.host.checkpoint import FINGERPRINT, Checkpointer
+from mjxher.host.grid import SweepConfig
 from mjxher.host.lock import DirectoryLock
+from mjxher.host.resume import SWEEP, check_resume
 from mjxher.host.run import train
 from mjxher.host.rundir import read_history
 
@@ -408,7 +410,23 @@ def delete_manifest(step_dir: Path) -> None:
     (step_dir / "default" / "manifest.ocdbt").unlink()
 
 
-@pytest.mark.parametrize("damage", [truncate, zero_bytes, delete_manifest])
+def zero_bytes_and_delete_the_fingerprint(step_dir: Path) -> None:
+    """Wrong bytes, and nothing left to tell them from the saved ones."""
+    zero_bytes(step_dir)
+    (step_dir / FINGERPRINT).unlink()
+
+
+def epoch_1s_arrays_without_the_fingerprint(step_dir: Path) -> None:
+    """Arrays that orbax reads whole but are not the epoch's (epoch 1's files), and
+    nothing left to tell them from the saved ones."""
+    shutil.rmtree(step_dir / "default")
+    shutil.copytree(step_dir.parent / "1" / "default", step_dir / "default")
+    (step_dir / FINGERPRINT).unlink()
+
+
+@pytest.mark.parametrize(
+    "damage", [truncate, zero_bytes, delete_manifest, epoch_1s_arrays_without_the_fingerprint]
+)
 def test_a_damaged_checkpoint_falls_back_to_the_one_before(finished, tmp_path, damage):
     config = copy_of(finished, tmp_path)
     run_dir = tmp_path / "copy"
@@ -443,7 +461,81 @@ def test_no_readable_checkpoint_is_one_error_naming_each(finished, tmp_path):
     assert snapshot(tmp_path / "copy") == before
 
 
+@pytest.mark.parametrize("damage", ["fingerprint", "weights"])
+def test_eval_and_export_never_use_an_unchecked_or_non_finite_policy(finished, tmp_path, damage):
+    """Epoch 2 without its fingerprint (its bytes zeroed: nothing tells them from the saved
+    ones), or saved whole with NaN weights: by default the newest usable epoch is used,
+    saying so; chosen with --epoch, it is one error line naming it and what to do."""
+    copy_of(finished, tmp_path)
+    step = tmp_path / "copy" / "checkpoints" / "2"
+    if damage == "fingerprint":
+        zero_bytes_and_delete_the_fingerprint(step)
+        why = f"{step} has no {FINGERPRINT}"
+    else:
+        save_with_nan_actor(step)
+        why = f"{step} holds a policy whose weights are not finite"
+    code, out, err = cli("eval", tmp_path / "copy", "--episodes", 2)
+    assert code == 0 and "epoch 1: success" in out
+    assert err.startswith(f"note: {why}") and err.strip().endswith("using an older epoch")
+    for verb in ("eval", "export"):
+        code, out, err = cli(verb, tmp_path / "copy", "--epoch", 2)
+        line = one_error_line(err)
+        assert code == 2 and line.startswith(f"error: {why}")
+        assert line.endswith("; choose another --epoch (1)")
+    assert not list((tmp_path / "copy").glob("*.npz"))
+
+
+def save_with_nan_actor(step_dir: Path) -> None:
+    """The epoch saved again, whole and with its fingerprint, its actor's weights NaN."""
+    import jax.numpy as jnp
+    import orbax.checkpoint as ocp
+
+    with pytest.warns(UserWarning, match="Sharding info not provided"):
+        state = ocp.PyTreeCheckpointer().restore(step_dir / "default")
+    state = jax.tree.map(jnp.asarray, state)
+    actor = state["sac"]["actor_params"]
+    state["sac"]["actor_params"] = jax.tree.map(lambda x: jnp.full_like(x, jnp.nan), actor)
+    shutil.rmtree(step_dir)
+    checkpointer = Checkpointer(step_dir.parent)
+    checkpointer.save(int(step_dir.name), state)
+    checkpointer.close()
+
+
 # Damaged tables.
+
+
+@pytest.mark.parametrize("checkpoints", ["intact", "unreadable"])
+def test_a_metrics_csv_of_other_columns_without_metrics_jsonl_is_one_error_line(
+    finished, tmp_path, checkpoints
+):
+    """No row of it can be resumed, whether or not a checkpoint can: refused before
+    anything is read or written."""
+    copy_of(finished, tmp_path)
+    run_dir = tmp_path / "copy"
+    (run_dir / "metrics.jsonl").unlink()
+    (run_dir / "metrics.csv").write_text("step,loss\n1,0.5\n2,0.25\n")
+    if checkpoints == "unreadable":
+        for step in ("1", "2"):
+            truncate(run_dir / "checkpoints" / step)
+    before = snapshot(run_dir)
+    code, _, err = cli("quick", *TINY_FLAGS, "--epochs", 3, "--out-dir", tmp_path,
+                       "--run-name", "copy")  # fmt: skip
+    assert code == 2 and one_error_line(err) == (
+        f"error: {run_dir / 'metrics.csv'} is not mjxher's: its rows lack epoch, "
+        f"eval_success_rate; restore it, choose another --run-name, or delete {run_dir} to "
+        "start over"
+    )
+    assert snapshot(run_dir) == before
+
+
+def test_a_sweeps_results_csv_of_other_columns_is_refused_on_resume(tmp_path):
+    (tmp_path / "results.csv").write_text("step,loss\n1,0.5\n")
+    sweep = SweepConfig(base=TINY)
+    with pytest.raises(ConfigError) as error:
+        check_resume(tmp_path, SWEEP, sweep, [], [])
+    assert str(error.value).startswith(
+        f"{tmp_path / 'results.csv'} is not mjxher's: its rows lack run, epoch, eval_success_rate"
+    )
 
 
 def bad_middle_line(path: Path) -> None:

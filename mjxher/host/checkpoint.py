@@ -8,8 +8,9 @@ epoch. Every state has a leading axis of the runs it holds (a single run's: one)
 run's checkpoint saved before runs were programs of one, without it, is given it on
 restore. Orbax reads some damaged files without complaint (zeroed bytes inside a data
 file restore as wrong numbers), so a restore recomputes the checksums and refuses a
-state that differs from the one saved. The newest epochs are kept (`max_to_keep`), so
-a damaged newest one falls back to the one before.
+state that differs from the one saved, or that has no fingerprint to check it against.
+The newest epochs are kept (`max_to_keep`), so a damaged newest one falls back to the one
+before.
 """
 
 from __future__ import annotations
@@ -82,8 +83,8 @@ def leaf_names(tree) -> list[str]:
 
 def saved_fingerprint(path: Path) -> dict | None:
     """The fingerprint.json of the checkpoint at `path` (an epoch's folder): checksums,
-    leaf names and settings; None where it was never written (saved before fingerprints,
-    or stopped before writing it); a `RunError` when it cannot be read."""
+    leaf names and settings; None where there is none (a save stopped before writing it,
+    or the file deleted); a `RunError` when it cannot be read."""
     file = path / FINGERPRINT
     try:
         saved = json.loads(file.read_text())
@@ -96,12 +97,23 @@ def saved_fingerprint(path: Path) -> dict | None:
     return saved
 
 
+def checked_fingerprint(path: Path) -> dict:
+    """The fingerprint of the checkpoint at `path`; a `RunError` where there is none: what
+    orbax reads back (zeroed bytes too) could not be told from what was saved."""
+    saved = saved_fingerprint(path)
+    if saved is None:
+        raise RunError(f"{path} has no {FINGERPRINT} to check what it holds against "
+                       "(a save cut short, or the file deleted)")  # fmt: skip
+    return saved
+
+
 def check_part(path: Path, part) -> None:
     """Refuse (`RunError`) a part of a saved state, restored on its own (`part`: nested
     dicts of some of its leaves), whose checksums differ from the ones saved at `path`,
-    a checkpoint's epoch folder. Checkpoints saved without leaf names are not checked."""
-    saved = saved_fingerprint(path)
-    if saved is None or "leaves" not in saved:
+    a checkpoint's epoch folder, or that has no fingerprint. A fingerprint without leaf
+    names (the first fault-safe version's) cannot check a part: it is not checked."""
+    saved = checked_fingerprint(path)
+    if "leaves" not in saved:
         return
     by_name = dict(zip(saved["leaves"], saved["checksums"], strict=True))
     names = leaf_names(part)
@@ -228,8 +240,7 @@ class Checkpointer:
         except Exception as error:  # orbax and TensorStore raise plain exceptions
             quiet_after_failure()
             raise RunError(f"{path} cannot be read: {short_cause(error)}") from None
-        saved = saved_fingerprint(path)
-        if saved is not None and fingerprint(state) != saved["checksums"]:
+        if fingerprint(state) != checked_fingerprint(path)["checksums"]:
             raise RunError(f"{path} differs from what was saved (its checksums do not match)")
         if without_axis:
             state = jax.tree.map(lambda x, want: jax.device_put(x[None], want.sharding), state,

@@ -18,7 +18,7 @@ from mjxher.core.config import ConfigError
 from mjxher.host.checkpoint import Checkpointer
 from mjxher.host.grid import SweepConfig, parse_grid
 from mjxher.host.rundir import (
-    read_history,
+    history_table,
     read_json,
     refuse_changed_settings,
     settings_differences,
@@ -26,24 +26,28 @@ from mjxher.host.rundir import (
 from mjxher.host.sweep_tables import read_rows
 
 
-def _results(directory: Path) -> list[dict]:
+def _results(directory: Path) -> tuple[Path, list[dict]]:
     path = directory / "results.csv"
-    return read_rows(path) if path.exists() else []
+    return path, (read_rows(path) if path.exists() else [])
 
 
 @dataclasses.dataclass(frozen=True)
 class FolderKind:
     """A run's folder or a sweep's: the word for it, the option that names it, its settings
-    file and how its rows are read (a run's rows have no `run` column: they are run 0's)."""
+    file, how its rows are read (the file and its rows) and the columns every version
+    wrote in them, which a resume reads (a run's rows have no `run` column: run 0's)."""
 
     what: str
     flag: str
     settings_file: str
-    read_rows: Callable[[Path], list[dict]]
+    read_table: Callable[[Path], tuple[Path, list[dict]]]
+    columns: tuple[str, ...]
 
 
-RUN = FolderKind("run", "--run-name", "config.json", read_history)
-SWEEP = FolderKind("sweep", "--name", "sweep.json", _results)
+RUN = FolderKind("run", "--run-name", "config.json", history_table,
+                 ("epoch", "eval_success_rate"))  # fmt: skip
+SWEEP = FolderKind("sweep", "--name", "sweep.json", _results,
+                   ("run", "epoch", "eval_success_rate"))  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +66,13 @@ def check_resume(directory: Path, kind: FolderKind, sweep: SweepConfig,
     stored = read_json(directory / kind.settings_file)
     if stored is not None:
         _refuse_other_settings(directory, kind, stored, sweep, settings)
-    rows = kind.read_rows(directory)
+    table, rows = kind.read_table(directory)
+    lacking = [column for column in kind.columns if any(column not in row for row in rows)]
+    if lacking:  # another program's table, or one edited: no epoch of it can be resumed
+        raise ConfigError(
+            f"{table} is not mjxher's: its rows lack {', '.join(lacking)}; restore it, "
+            f"choose another {kind.flag}, or delete {directory} to start over"
+        )
     devices = stored.get("devices") if kind is SWEEP and stored is not None else None
     for program in programs:
         if devices and -len(program.indices) % devices != program.padded:

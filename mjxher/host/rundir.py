@@ -149,9 +149,16 @@ def read_history(run_dir: Path) -> list[dict]:
     """A run's rows, one per finished epoch: metrics.jsonl's (a last line cut short by a
     killed process is not one), or metrics.csv's where that file holds more, as when
     metrics.jsonl was deleted or damaged (both are appended together, row by row)."""
+    return history_table(run_dir)[1]
+
+
+def history_table(run_dir: Path) -> tuple[Path, list[dict]]:
+    """The file `read_history` reads a run's rows from, and those rows."""
     rows = _jsonl_rows(run_dir / "metrics.jsonl")
     table = _csv_rows(run_dir / "metrics.csv")
-    return table if len(table) > len(rows) else rows
+    if len(table) > len(rows):
+        return run_dir / "metrics.csv", table
+    return run_dir / "metrics.jsonl", rows
 
 
 def _jsonl_rows(path: Path) -> list[dict]:

@@ -10,6 +10,7 @@ checkpoint restores in little memory.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import json
@@ -34,6 +35,11 @@ if TYPE_CHECKING:
 
 # The parts of a saved TrainState that a policy needs, as paths of dict keys.
 ACTOR, NORMALIZER = ("sac", "actor_params"), ("sac", "normalizer")
+
+
+class NotFinite(ConfigError):
+    """A checkpointed policy whose weights or normaliser hold NaN or Inf (a sweep's run
+    that diverged: the others went on, and their program's checkpoints hold it too)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,7 +163,9 @@ def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
         raise ConfigError(f"--epoch {epoch}: {run.label} has checkpoints of epochs "
                           f"{', '.join(map(str, epochs))}")  # fmt: skip
     if epoch is not None:
-        with quiet_orbax(logging.ERROR):
+        others = ", ".join(str(e) for e in epochs if e != epoch)
+        advice = f"choose another --epoch ({others})" if others else "train the run again"
+        with _advised(advice), quiet_orbax(logging.ERROR):
             return _restore(run, epoch)
     # The last epoch by default: a damaged one gives way to the newest intact one, as a
     # resume does, and says so.
@@ -167,8 +175,19 @@ def restore_policy(run: Run, epoch: int | None = None) -> RestoredPolicy:
                 return _restore(run, newer)
         except ConfigError as error:
             print(f"note: {error}; using an older epoch", file=sys.stderr)
-    with quiet_orbax(logging.ERROR):
+    advice = "nor can a newer epoch be used: train the run again" if epochs[1:] else (
+        "train the run again")  # fmt: skip
+    with _advised(advice), quiet_orbax(logging.ERROR):
         return _restore(run, epochs[0])
+
+
+@contextlib.contextmanager
+def _advised(advice: str):
+    """A refusal of a checkpoint, told with what to do instead."""
+    try:
+        yield
+    except ConfigError as error:
+        raise type(error)(f"{error}; {advice}") from None
 
 
 def _restore(run: Run, epoch: int) -> RestoredPolicy:
@@ -208,7 +227,12 @@ def _restore(run: Run, epoch: int) -> RestoredPolicy:
     if np.ndim(stats["count"]) == 1:
         actor, stats = jax.tree.map(lambda x: x[position], (actor, stats))
     to_numpy = lambda tree: jax.tree.map(np.asarray, tree)  # noqa: E731
-    return RestoredPolicy(run, epoch, to_numpy(actor), to_numpy(stats))
+    actor, stats = to_numpy(actor), to_numpy(stats)
+    if not all(np.isfinite(leaf).all() for leaf in jax.tree.leaves((actor, stats))):
+        which = "" if run.index is None else f" (run {run.index})"
+        raise NotFinite(f"{run.checkpoints / str(epoch)}{which} holds a policy whose weights "
+                        "are not finite (NaN or Inf)")  # fmt: skip
+    return RestoredPolicy(run, epoch, actor, stats)
 
 
 class Evaluator:
@@ -324,7 +348,14 @@ def main(config: EvalConfig, print_fn=print) -> int:
 
 def _evaluate_sweep(config: EvalConfig, print_fn) -> int:
     runs = sweep_runs(Path(config.run_dir))
-    policies = [restore_policy(run, config.epoch) for run in runs]  # every error first
+    policies = []
+    for run in runs:  # every error first
+        try:
+            policies.append(restore_policy(run, config.epoch))
+        except NotFinite as error:  # a run that diverged: the sweep's others are evaluated
+            print(f"note: {error}; left out", file=sys.stderr)
+    if not policies:
+        raise ConfigError(f"no run of {config.run_dir} has a policy with finite weights")
     logged = [trained_success(policy.run, policy.epoch) for policy in policies]
     rows, evaluator = [], Evaluator(config.episodes, config.seed)
     for policy, trained in zip(policies, logged, strict=True):
