@@ -5,7 +5,6 @@ All on the tiny closed-form protocol: one program, compiled once for the session
 (subprocesses load it from the persistent compile cache)."""
 
 import contextlib
-import dataclasses
 import errno
 import io
 import json
@@ -28,6 +27,7 @@ from protocols import (
     ROOT,
     TINY,
     TINY_FLAGS,
+    Run,
     cli,
     largest_data_file,
     one_error_line,
@@ -36,12 +36,14 @@ from protocols import (
 )
 
 from mjxher import ConfigError
-from mjxher.host.checkpoint import Checkpointer
+from mjxher.host.checkpoint import FINGERPRINT, Checkpointer
+from mjxher.host.grid import SweepConfig
 from mjxher.host.lock import DirectoryLock
+from mjxher.host.resume import SWEEP, check_resume
 from mjxher.host.run import train
 from mjxher.host.rundir import read_history
 
-SINGLE = dataclasses.replace(TINY, epochs=2, checkpoint=True)
+SINGLE = Run(TINY).but(epochs=2, checkpoint=True)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
 
 
@@ -57,14 +59,14 @@ def without_times(rows: list[dict]) -> list[dict]:
 def finished(tmp_path_factory):
     """A 2-epoch run trained straight: two checkpoints, two rows."""
     out = tmp_path_factory.mktemp("runs")
-    config = dataclasses.replace(SINGLE, out_dir=out, run_name="straight")
-    train(config, print_fn=quiet, tensorboard=False)
-    return config
+    run = SINGLE.but(out_dir=out, run_name="straight")
+    train(*run, print_fn=quiet, tensorboard=False)
+    return run
 
 
 def copy_of(finished, tmp_path, name="copy"):
-    shutil.copytree(finished.out_dir / finished.run_name, tmp_path / name)
-    return dataclasses.replace(finished, out_dir=tmp_path, run_name=name)
+    shutil.copytree(finished.dir, tmp_path / name)
+    return finished.but(out_dir=tmp_path, run_name=name)
 
 
 def snapshot(run_dir: Path) -> dict:
@@ -268,8 +270,8 @@ def test_sigterm_finishes_the_epoch_in_flight_and_the_resume_is_exact(cache_dir,
     assert command[:2] == ["python", "train.py"] and command[-2:] == ["--run-name", run_dir.name]
     code, out, _ = cli(*command[2:])
     assert code == 0 and f"resumed {run_dir} at epoch {done}" in out
-    straight = dataclasses.replace(SINGLE, epochs=4, out_dir=tmp_path / "straight")
-    train(straight, print_fn=quiet, tensorboard=False)
+    straight = SINGLE.but(epochs=4, out_dir=tmp_path / "straight")
+    train(*straight, print_fn=quiet, tensorboard=False)
     (straight_dir,) = (tmp_path / "straight").iterdir()
     assert without_times(read_history(run_dir)) == without_times(read_history(straight_dir))
 
@@ -408,13 +410,29 @@ def delete_manifest(step_dir: Path) -> None:
     (step_dir / "default" / "manifest.ocdbt").unlink()
 
 
-@pytest.mark.parametrize("damage", [truncate, zero_bytes, delete_manifest])
+def zero_bytes_and_delete_the_fingerprint(step_dir: Path) -> None:
+    """Wrong bytes, and nothing left to tell them from the saved ones."""
+    zero_bytes(step_dir)
+    (step_dir / FINGERPRINT).unlink()
+
+
+def epoch_1s_arrays_without_the_fingerprint(step_dir: Path) -> None:
+    """Arrays that orbax reads whole but are not the epoch's (epoch 1's files), and
+    nothing left to tell them from the saved ones."""
+    shutil.rmtree(step_dir / "default")
+    shutil.copytree(step_dir.parent / "1" / "default", step_dir / "default")
+    (step_dir / FINGERPRINT).unlink()
+
+
+@pytest.mark.parametrize(
+    "damage", [truncate, zero_bytes, delete_manifest, epoch_1s_arrays_without_the_fingerprint]
+)
 def test_a_damaged_checkpoint_falls_back_to_the_one_before(finished, tmp_path, damage):
     config = copy_of(finished, tmp_path)
     run_dir = tmp_path / "copy"
     damage(run_dir / "checkpoints" / "2")
     lines = []
-    summary = train(config, print_fn=lines.append, tensorboard=False)
+    summary = train(*config, print_fn=lines.append, tensorboard=False)
     skipped = [line for line in lines if line.startswith("skipped the checkpoint of epoch 2 (")]
     assert (
         len(skipped) == 1 and str(tmp_path / "copy" / "checkpoints-set-aside" / "2") in skipped[0]
@@ -422,7 +440,7 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(finished, tmp_path, d
     assert f"resumed {run_dir} at epoch 1" in lines
     assert summary["status"] == "finished"
     # Epoch 2 is computed again from epoch 1's state: the same numbers as before.
-    straight = read_history(finished.out_dir / finished.run_name)
+    straight = read_history(finished.dir)
     assert without_times(read_history(run_dir)) == without_times(straight)
     assert Checkpointer(run_dir / "checkpoints").all_steps() == [1, 2]
 
@@ -443,7 +461,81 @@ def test_no_readable_checkpoint_is_one_error_naming_each(finished, tmp_path):
     assert snapshot(tmp_path / "copy") == before
 
 
+@pytest.mark.parametrize("damage", ["fingerprint", "weights"])
+def test_eval_and_export_never_use_an_unchecked_or_non_finite_policy(finished, tmp_path, damage):
+    """Epoch 2 without its fingerprint (its bytes zeroed: nothing tells them from the saved
+    ones), or saved whole with NaN weights: by default the newest usable epoch is used,
+    saying so; chosen with --epoch, it is one error line naming it and what to do."""
+    copy_of(finished, tmp_path)
+    step = tmp_path / "copy" / "checkpoints" / "2"
+    if damage == "fingerprint":
+        zero_bytes_and_delete_the_fingerprint(step)
+        why = f"{step} has no {FINGERPRINT}"
+    else:
+        save_with_nan_actor(step)
+        why = f"{step} holds a policy whose weights are not finite"
+    code, out, err = cli("eval", tmp_path / "copy", "--episodes", 2)
+    assert code == 0 and "epoch 1: success" in out
+    assert err.startswith(f"note: {why}") and err.strip().endswith("using an older epoch")
+    for verb in ("eval", "export"):
+        code, out, err = cli(verb, tmp_path / "copy", "--epoch", 2)
+        line = one_error_line(err)
+        assert code == 2 and line.startswith(f"error: {why}")
+        assert line.endswith("; choose another --epoch (1)")
+    assert not list((tmp_path / "copy").glob("*.npz"))
+
+
+def save_with_nan_actor(step_dir: Path) -> None:
+    """The epoch saved again, whole and with its fingerprint, its actor's weights NaN."""
+    import jax.numpy as jnp
+    import orbax.checkpoint as ocp
+
+    with pytest.warns(UserWarning, match="Sharding info not provided"):
+        state = ocp.PyTreeCheckpointer().restore(step_dir / "default")
+    state = jax.tree.map(jnp.asarray, state)
+    actor = state["sac"]["actor_params"]
+    state["sac"]["actor_params"] = jax.tree.map(lambda x: jnp.full_like(x, jnp.nan), actor)
+    shutil.rmtree(step_dir)
+    checkpointer = Checkpointer(step_dir.parent)
+    checkpointer.save(int(step_dir.name), state)
+    checkpointer.close()
+
+
 # Damaged tables.
+
+
+@pytest.mark.parametrize("checkpoints", ["intact", "unreadable"])
+def test_a_metrics_csv_of_other_columns_without_metrics_jsonl_is_one_error_line(
+    finished, tmp_path, checkpoints
+):
+    """No row of it can be resumed, whether or not a checkpoint can: refused before
+    anything is read or written."""
+    copy_of(finished, tmp_path)
+    run_dir = tmp_path / "copy"
+    (run_dir / "metrics.jsonl").unlink()
+    (run_dir / "metrics.csv").write_text("step,loss\n1,0.5\n2,0.25\n")
+    if checkpoints == "unreadable":
+        for step in ("1", "2"):
+            truncate(run_dir / "checkpoints" / step)
+    before = snapshot(run_dir)
+    code, _, err = cli("quick", *TINY_FLAGS, "--epochs", 3, "--out-dir", tmp_path,
+                       "--run-name", "copy")  # fmt: skip
+    assert code == 2 and one_error_line(err) == (
+        f"error: {run_dir / 'metrics.csv'} is not mjxher's: its rows lack epoch, "
+        f"eval_success_rate; restore it, choose another --run-name, or delete {run_dir} to "
+        "start over"
+    )
+    assert snapshot(run_dir) == before
+
+
+def test_a_sweeps_results_csv_of_other_columns_is_refused_on_resume(tmp_path):
+    (tmp_path / "results.csv").write_text("step,loss\n1,0.5\n")
+    sweep = SweepConfig(base=TINY)
+    with pytest.raises(ConfigError) as error:
+        check_resume(tmp_path, SWEEP, sweep, [], [])
+    assert str(error.value).startswith(
+        f"{tmp_path / 'results.csv'} is not mjxher's: its rows lack run, epoch, eval_success_rate"
+    )
 
 
 def bad_middle_line(path: Path) -> None:
@@ -460,7 +552,7 @@ def test_a_damaged_metrics_jsonl_is_rebuilt_from_metrics_csv(finished, tmp_path,
     damage(run_dir / "metrics.jsonl")
     assert read_history(run_dir) == before  # the same numbers, read back from the CSV
     lines = []
-    summary = train(dataclasses.replace(config, epochs=3), print_fn=lines.append, tensorboard=False)
+    summary = train(*config.but(epochs=3), print_fn=lines.append, tensorboard=False)
     assert f"resumed {run_dir} at epoch 2" in lines and summary["status"] == "finished"
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     assert without_times(rows[:2]) == without_times(before) and len(rows) == 3
@@ -532,10 +624,10 @@ def test_a_full_disk_at_the_first_write_is_one_line_and_leaves_no_temporary(tmp_
      ({"env": "reacher"}, "--env (stored 'reacher-analytic', now 'reacher')")],
 )  # fmt: skip
 def test_a_resume_with_other_settings_is_refused_before_anything_changes(finished, change, named):
-    run_dir = finished.out_dir / finished.run_name
+    run_dir = finished.dir
     before = snapshot(run_dir)
     with pytest.raises(ConfigError) as error:
-        train(dataclasses.replace(finished, **change), print_fn=quiet, tensorboard=False)
+        train(*finished.but(**change), print_fn=quiet, tensorboard=False)
     assert named in str(error.value) and "--epochs" in str(error.value)  # what may change
     assert snapshot(run_dir) == before
 
@@ -555,9 +647,9 @@ def test_the_checkpoint_guards_its_settings_whatever_config_json_says(
     else:
         path.write_text(path.read_text().replace('"alpha": 0.05', '"alpha": 0.1'))
     before = snapshot(tmp_path / "copy")
-    changed = dataclasses.replace(config, alpha=0.1)
+    changed = config.but(alpha=0.1)
     with pytest.raises(ConfigError) as error:
-        train(changed, print_fn=quiet, tensorboard=False)
+        train(*changed, print_fn=quiet, tensorboard=False)
     if config_json != "null":  # (null is refused sooner, as no settings file)
         assert "the checkpoint of epoch 2" in str(error.value)
         assert "--alpha (stored 0.05, now 0.1)" in str(error.value)
@@ -566,7 +658,8 @@ def test_the_checkpoint_guards_its_settings_whatever_config_json_says(
 
 def test_the_command_line_refuses_other_settings_in_one_line(finished):
     code, _, err = cli("quick", *TINY_FLAGS, "--hidden-sizes", 64, 64, "--epochs", 3,
-                       "--out-dir", finished.out_dir, "--run-name", finished.run_name)  # fmt: skip
+                       "--out-dir", finished.options.out_dir, "--run-name",
+                       finished.options.run_name)  # fmt: skip
     assert code == 2 and "--hidden-sizes (stored [32, 32], now [64, 64])" in one_error_line(err)
 
 
@@ -587,7 +680,7 @@ def test_a_second_process_is_refused_until_the_first_ends_even_by_kill_9(finishe
     config = copy_of(finished, tmp_path)
     run_dir = tmp_path / "copy"
     with DirectoryLock(run_dir), pytest.raises(ConfigError, match=f"pid {os.getpid()}"):
-        train(config, print_fn=quiet, tensorboard=False)
+        train(*config, print_fn=quiet, tensorboard=False)
     lock_module = ROOT / "mjxher" / "host" / "lock.py"
     holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, lock_module, run_dir],
                               stdout=subprocess.PIPE, text=True)  # fmt: skip
@@ -595,14 +688,14 @@ def test_a_second_process_is_refused_until_the_first_ends_even_by_kill_9(finishe
         assert holder.stdout.readline() == "locked\n"
         before = snapshot(run_dir)
         with pytest.raises(ConfigError) as error:
-            train(config, print_fn=quiet, tensorboard=False)
+            train(*config, print_fn=quiet, tensorboard=False)
         assert f"{run_dir} is in use by another process (pid {holder.pid})" in str(error.value)
         assert snapshot(run_dir) == before
     finally:
         holder.kill()  # SIGKILL: no chance to clean up
         holder.wait()
         holder.stdout.close()
-    assert train(config, print_fn=quiet, tensorboard=False)["status"] == "finished"
+    assert train(*config, print_fn=quiet, tensorboard=False)["status"] == "finished"
 
 
 # Divergence.
@@ -630,8 +723,8 @@ def test_a_run_that_diverges_later_keeps_its_last_good_checkpoint(monkeypatch, t
         return real(sac_state) & (len(calls) < 2)
 
     monkeypatch.setattr(mjxher.host.programs, "finite_state_per_run", finite_until_epoch_2)
-    config = dataclasses.replace(SINGLE, epochs=3, out_dir=tmp_path, run_name="late")
-    summary = train(config, print_fn=quiet, tensorboard=False)
+    config = SINGLE.but(epochs=3, out_dir=tmp_path, run_name="late")
+    summary = train(*config, print_fn=quiet, tensorboard=False)
     assert summary["status"] == "diverged" and summary["epochs_done"] == 1
     assert summary["diverged"]["epoch"] == 2 and summary["diverged"]["quantities"] == ["parameters"]
     assert Checkpointer(tmp_path / "late" / "checkpoints").all_steps() == [1]
