@@ -41,6 +41,7 @@ SLOWEST_FIRST = (
     "test_wide_cpu_programs.py",  # the long tier's longest: ten fresh processes
     "test_panda_motion.py",
     "test_panda_env.py",
+    "test_object_tasks_vs_panda_gym.py",  # three MJX rollouts of 400 envs
     "test_sweep.py",
     "test_training.py",
     "test_panda_push.py",
