@@ -51,6 +51,7 @@ def _close(mine: dict, theirs: dict) -> None:
             assert theirs[name] == value, name
 
 
+@pytest.mark.long  # three sweeps: one program of 4 runs, two of 2
 def test_one_program_and_two_parts_merge_into_the_same_table(study, tmp_path):
     merged_one = merge([study / "one"], tmp_path / "from_one", print_fn=lambda *_: None)
     lines = []

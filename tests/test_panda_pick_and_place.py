@@ -201,26 +201,30 @@ print(json.dumps({k: np.quantile(v, [0.5, 0.99, 1.0]).tolist() for k, v in error
 """
 
 
-def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
-    """From each of the replayed episode's 400 states, one 5 ms step: MJX and C
-    (float64), MJX in float32 here and in float64 in a fresh process (x64 on).
+def test_one_mjx_step_is_c_mujocos_float32(env, scripted, c_replay):
+    """From each of the replayed episode's 400 states, one 5 ms step: MJX (float32) and
+    C (float64).
 
-    Measured (median, p99, max): float32 cube 4.6e-9, 1.7e-5, 2.45e-4 m, hand max 1.9e-6 m,
-    fingers max 8.1e-6 m; float64 cube 1.4e-10, 5.9e-8, 2.7e-7 m, hand max 9.1e-8 m,
-    fingers max 3.5e-7 m."""
-    goal = scripted[0][0, GOAL]
-    path = tmp_path / "states.npz"
-    np.savez(path, goal=goal, **c_replay[1])
-    errors = one_step_errors(env, c_replay[1], goal)
+    Measured (median, p99, max): cube 4.6e-9, 1.7e-5, 2.45e-4 m, hand max 1.9e-6 m,
+    fingers max 8.1e-6 m."""
+    errors = one_step_errors(env, c_replay[1], scripted[0][0, GOAL])
     cube, hand, fingers = (quantiles(errors[k]) for k in ("cube", "hand", "fingers"))
     print(f"float32 one step: median / p99 / max: cube {cube} m, hand {hand} m, "
           f"fingers {fingers} m")  # fmt: skip
-    errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
-    print(f"float64 one step: median / p99 / max: cube {errors['cube']} m, hand "
-          f"{errors['hand']} m, fingers {errors['fingers']} m")  # fmt: skip
     # the largest: the first step, C letting the cube at distance 0 fall g h^2 = 2.45e-4 m
     assert cube[0] < 1e-7 and cube[1] < 5e-5 and cube[2] < 3e-4
     assert hand[2] < 1e-4 and fingers[2] < 1e-4
+
+
+@pytest.mark.long  # a fresh x64 process; the float32 check above stays
+def test_one_mjx_step_is_c_mujocos_float64(scripted, c_replay, tmp_path):
+    """The same with x64 on, in a fresh process, from the states this test saves.
+    Measured: cube 1.4e-10, 5.9e-8, 2.7e-7 m, hand max 9.1e-8 m, fingers max 3.5e-7 m."""
+    path = tmp_path / "states.npz"
+    np.savez(path, goal=scripted[0][0, GOAL], **c_replay[1])
+    errors = run_script(F64_SCRIPT, path, JAX_ENABLE_X64="1")
+    print(f"float64 one step: median / p99 / max: cube {errors['cube']} m, hand "
+          f"{errors['hand']} m, fingers {errors['fingers']} m")  # fmt: skip
     cube, hand, fingers = errors["cube"], errors["hand"], errors["fingers"]
     # not 0 as in panda-push: with the cube in the fingers most of the episode, the
     # solver runs every step and stops at its tolerance by its own path in each
@@ -228,6 +232,7 @@ def test_one_mjx_step_is_c_mujocos(env, scripted, c_replay, tmp_path):
     assert hand[2] < 1e-4 and fingers[2] < 1e-5
 
 
+@pytest.mark.long  # the held start's IK, compiled for a traced share
 def test_training_reset_starts_the_asked_share_held_with_resets_goal_and_cube(env):
     keys = jax.random.split(jax.random.PRNGKey(3), 128)
     # one compiled program: the share traced, as a sweep's runs have it

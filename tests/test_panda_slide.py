@@ -2,7 +2,9 @@
 
 One MJX rollout program is compiled (a 64-episode scripted striker), and one vmapped
 mjx.step for the one-step comparison; the float64 comparison compiles its own in a
-fresh process (x64 is process-wide), from C states this module saves.
+fresh process (x64 is process-wide), from C states this module saves. The default tier
+keeps the model, the scene and the reset's draws (push's and pick-and-place's files keep
+their rollouts and one-step checks there); the long tier compiles slide's.
 """
 
 import jax
@@ -67,9 +69,9 @@ def test_scene_is_panda_gyms(env):
     assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
 
 
-def test_reset_distribution_is_panda_gyms(env, keys, scripted):
+def test_reset_distribution_is_panda_gyms(env):
     """Goal (0, 0, 0.03) + U([0.25, 0.55] x [-0.15, 0.15] x {0}), puck (0, 0, 0.03) +
-    U([-0.15, 0.15]^2 x {0}) (slide.py), over 4096 draws; the rollout's resets use them."""
+    U([-0.15, 0.15]^2 x {0}) (slide.py), over 4096 draws."""
     draws = jax.vmap(env.sample_goal_and_object)(jax.random.split(jax.random.PRNGKey(1), 4096))
     goal, puck = (np.asarray(x) for x in draws)
     for part, centre in ((goal, GOAL_X), (puck, 0.0)):
@@ -82,6 +84,10 @@ def test_reset_distribution_is_panda_gyms(env, keys, scripted):
         np.testing.assert_allclose(xy.max(0), HALF_RANGE, atol=2e-3)
         np.testing.assert_allclose(xy.mean(0), 0.0, atol=6e-3)
     assert abs(np.corrcoef(goal[:, 0], puck[:, 0])[0, 1]) < 0.06  # independent draws
+
+
+@pytest.mark.long  # the scripted striker's rollout program
+def test_the_rollouts_resets_are_those_draws(env, keys, scripted):
     obs0 = scripted[0]
     goal64, puck64 = (np.asarray(x) for x in jax.vmap(env.sample_goal_and_object)(keys))
     np.testing.assert_allclose(obs0[:, GOAL], goal64, atol=1e-6)
@@ -90,6 +96,7 @@ def test_reset_distribution_is_panda_gyms(env, keys, scripted):
     np.testing.assert_allclose(obs0[:, EE], [[0.0384, 0.0, 0.1974]] * EPISODES, atol=1e-4)
 
 
+@pytest.mark.long  # the scripted striker's rollout program
 def test_puck_drops_onto_the_table(scripted):
     """Started at z = 0.03, the puck drops to its half height 0.015 within 3 steps, as
     in panda-gym (0.0218, 0.0149 after one and two steps); so it never meets the goal's
@@ -99,6 +106,7 @@ def test_puck_drops_onto_the_table(scripted):
     np.testing.assert_allclose(z[:, 3:], REST_Z, atol=2e-3)
 
 
+@pytest.mark.long  # the scripted striker's rollout program
 def test_goal_interface(env, scripted):
     obs = jnp.asarray(scripted[1][:8, 10])
     goal = jnp.asarray(scripted[1][8:16, 10, GOAL])
@@ -112,6 +120,7 @@ def test_goal_interface(env, scripted):
     np.testing.assert_array_equal(env.task_reward(far[:, PUCK], far[:, GOAL]), -1.0)  # 5.03 cm
 
 
+@pytest.mark.long  # the scripted striker's rollout program
 def test_scripted_striker_solves_the_task(scripted):
     """Behind the puck, lower, strike it toward the goal once, the strike scaled by the
     arm's response in that pose: the task is solvable as defined. Measured: 98.4% of
@@ -160,6 +169,7 @@ def quantiles(errors):
     return np.quantile(errors, [0.5, 0.99, 1.0])
 
 
+@pytest.mark.long  # the scripted striker's rollout program
 def test_one_mjx_step_is_c_mujocos_float32(env, c_states):
     """From each of the episode's 400 states, one 5 ms step: MJX (float32) and C.
 
