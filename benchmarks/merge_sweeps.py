@@ -30,7 +30,7 @@ from pathlib import Path
 import tyro
 
 from mjxher.core.config import ConfigError
-from mjxher.host.grid import STATIC, TRACED, parse_grid, program_label
+from mjxher.host.grid import STATIC, TRACED, parse_grid, stored_programs
 from mjxher.host.rundir import config_from_json, read_json, write_json
 from mjxher.host.sweep_tables import read_rows, summarize_setups, write_csv
 
@@ -130,12 +130,6 @@ def check_one_study(parts: list[Part]) -> list[str]:
     return axes
 
 
-def _program(base, run: dict) -> list:
-    """The key of the compiled program that trained `run` (timings.json's `program`)."""
-    config = dataclasses.replace(base, **{n: run[n] for n in SETTINGS if n in run})
-    return list(program_label(config))
-
-
 def union_of_grids(parts: list[Part]) -> dict[str, list]:
     """Each axis of the parts' grids with every value any part gives it, in order."""
     axes: dict[str, list] = {}
@@ -169,6 +163,10 @@ def merge(part_folders: list[Path], out: Path, print_fn=print) -> dict:
 
     rows, runs, timings = [], [], []
     for number, part in enumerate(parts):
+        # The label of the program that trained each run (timings.json's `program`).
+        source = str(part.folder / "sweep.json")
+        programs = {index: program["label"] for program in stored_programs(part.settings, source)
+                    for index in program["runs"]}  # fmt: skip
         renumbered: dict[int, int] = {}
         epochs_done: dict[int, int] = {}
         for row in part.rows:
@@ -178,7 +176,7 @@ def merge(part_folders: list[Path], out: Path, print_fn=print) -> dict:
                 continue  # no epoch of it finished: not in any table
             renumbered[index] = len(runs)
             runs.append({**run, "part": number, "part_dir": str(part.folder), "part_run": index,
-                         "program": _program(config, run),
+                         "program": programs[index],
                          "epochs_done": epochs_done[index]})  # fmt: skip
         rows += [{**row, "run": renumbered[row["run"]]} for row in part.rows]
         timings += [{**timing, "part": str(part.folder)} for timing in part.timings]

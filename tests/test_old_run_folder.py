@@ -1,6 +1,9 @@
 """A run folder written before a run became a program of one run (its checkpoint holds the
 state without the leading runs axis; tests/reference/run_unbatched/): it resumes,
-migrated (the epochs it trains are saved with the axis), and eval and export read it."""
+migrated (the epochs it trains are saved with the axis), and eval and export read it.
+
+A sweep folder written before sweep.json listed its programs (today's, with that list
+taken out): eval and export find each run's checkpoints and position as before."""
 
 import dataclasses
 import json
@@ -14,10 +17,14 @@ import pytest
 from protocols import TINY
 
 from mjxher import Trainer
+from mjxher.core.config import ConfigError
+from mjxher.host.grid import SweepConfig, stored_programs
 from mjxher.host.options import RunOptions
 from mjxher.host.run import train
 from mjxher.host.rundir import read_history
-from mjxher.trained.evaluate import find_run, restore_policy
+from mjxher.host.sweep import run_sweep
+from mjxher.trained.evaluate import EvalConfig, find_run, restore_policy
+from mjxher.trained.evaluate import main as eval_main
 from mjxher.trained.export import ExportConfig
 from mjxher.trained.export import main as export_main
 from mjxher.trained.policy import NumpyPolicy
@@ -96,3 +103,62 @@ def test_eval_and_export_read_an_old_checkpoint_and_a_migrated_one(resumed, tmp_
     path = tmp_path / "policy.npz"
     assert export_main(ExportConfig(OLD, out=path, epoch=1), print_fn=quiet) == 0
     np.testing.assert_array_equal(NumpyPolicy.load(path).obs_mean, old.obs_stats["mean"])
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory) -> Path:
+    """Four runs in two programs whose runs interleave: normalize_observations compiles
+    in (program 0: runs 0 and 2, program 1: runs 1 and 3), the threshold is traced."""
+    out = tmp_path_factory.mktemp("sweeps")
+    grid = ("threshold=0.015,1.5", "normalize_observations=true,false")
+    run_sweep(SweepConfig(base=TINY, options=RunOptions(out_dir=out), grid=grid, name="sw"),
+              quiet)  # fmt: skip
+    return out / "sw"
+
+
+def without_programs(sweep_dir: Path, to: Path) -> Path:
+    """A copy of the sweep folder as mjxher wrote it before sweep.json listed its programs."""
+    shutil.copytree(sweep_dir, to, ignore=shutil.ignore_patterns(".lock"))
+    saved = json.loads((to / "sweep.json").read_text())
+    del saved["programs"]
+    (to / "sweep.json").write_text(json.dumps(saved, indent=2) + "\n")
+    return to
+
+
+def test_sweep_json_lists_each_programs_runs_and_checkpoints(sweep_dir):
+    saved = json.loads((sweep_dir / "sweep.json").read_text())
+    assert [(p["runs"], p["checkpoints"]) for p in saved["programs"]] == [
+        ([0, 2], "checkpoints/program-0"), ([1, 3], "checkpoints/program-1")]  # fmt: skip
+    timings = json.loads((sweep_dir / "timings.json").read_text())
+    assert [p["label"] for p in saved["programs"]] == [t["program"] for t in timings]
+
+
+def test_an_old_sweep_folder_is_read_as_its_programs(sweep_dir, tmp_path):
+    """Its programs are derived once (`stored_programs`), as they were written then; each
+    run's policy is the one read through today's list."""
+    old = without_programs(sweep_dir, tmp_path / "old")
+    saved = json.loads((sweep_dir / "sweep.json").read_text())
+    assert stored_programs(json.loads((old / "sweep.json").read_text())) == saved["programs"]
+    for index in range(4):
+        run, old_run = find_run(sweep_dir, index), find_run(old, index)
+        assert (old_run.checkpoints.relative_to(old), old_run.position) == (
+            run.checkpoints.relative_to(sweep_dir), run.position)  # fmt: skip
+        new_policy, old_policy = restore_policy(run), restore_policy(old_run)
+        jax.tree.map(np.testing.assert_array_equal, old_policy.actor_params,
+                     new_policy.actor_params)  # fmt: skip
+    lines = []
+    assert eval_main(EvalConfig(old, episodes=8), print_fn=lines.append) == 0
+    assert lines[-1] == f"wrote {old / 'eval-epoch1.csv'}"
+    path = tmp_path / "policy.npz"
+    assert export_main(ExportConfig(old, out=path, run=3), print_fn=quiet) == 0
+    assert NumpyPolicy.load(path).layout["threshold"] == 1.5
+
+
+def test_a_sweep_json_with_a_malformed_programs_list_is_refused(sweep_dir, tmp_path):
+    copy = without_programs(sweep_dir, tmp_path / "copy")
+    saved = json.loads((copy / "sweep.json").read_text())
+    saved["programs"] = [{"runs": [0, 2], "checkpoints": "checkpoints/program-0"}]  # 1, 3 lost
+    (copy / "sweep.json").write_text(json.dumps(saved))
+    with pytest.raises(ConfigError, match="sweep.json is not mjxher's sweep.json: it has a "
+                                          "malformed programs list"):  # fmt: skip
+        find_run(copy, 1)

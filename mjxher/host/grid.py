@@ -25,7 +25,7 @@ from mjxher.core.config import (
 from mjxher.core.config import TRACED as TRACED_ROLE
 from mjxher.host.memory import cuda_plugin_installed, host_bytes
 from mjxher.host.options import RunOptions
-from mjxher.host.rundir import MAY_CHANGE_ON_RESUME
+from mjxher.host.rundir import MAY_CHANGE_ON_RESUME, config_from_json
 
 
 def parse_bool(text: str) -> bool:
@@ -229,6 +229,25 @@ def group_runs(runs: list[TrainConfig]) -> dict[tuple, list[int]]:
     groups = {program_label(runs[indices[0]]): indices for indices in by_key.values()}
     assert len(groups) == len(by_key), "two programs of one sweep with one label"
     return groups
+
+
+def program_entries(groups: dict[tuple, list[int]]) -> list[dict]:
+    """What sweep.json lists of each program of `groups` (`group_runs`), numbered in its
+    order: its label, its runs (by index) and its checkpoint folder, relative to the
+    sweep's."""
+    return [{"label": list(label), "runs": list(indices),
+             "checkpoints": f"checkpoints/program-{number}"}
+            for number, (label, indices) in enumerate(groups.items())]  # fmt: skip
+
+
+def stored_programs(saved: dict, source: str = "sweep.json") -> list[dict]:
+    """The programs a sweep.json (`saved`, as `rundir.read_json` read it) lists. One
+    written before sweep.json listed them is migrated here, and only here: its runs
+    grouped as `mjxher.host.sweep` grouped and numbered them when it wrote it."""
+    if "programs" in saved:
+        return saved["programs"]
+    base = config_from_json(saved["base"], source)
+    return program_entries(group_runs([dataclasses.replace(base, **run) for run in saved["runs"]]))
 
 
 def run_settings(run: TrainConfig) -> dict:

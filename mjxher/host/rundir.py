@@ -280,7 +280,23 @@ def _not_settings(name: str, value) -> str | None:
             or not all(isinstance(run, dict) for run in runs)
         ):
             return "has a malformed base or runs"
+        if "programs" in value and not _lists_programs(value["programs"], len(runs)):
+            return "has a malformed programs list"
     return None
+
+
+def _lists_programs(programs, runs: int) -> bool:
+    """Whether `programs` is a list of programs, each with its runs and its checkpoint
+    folder, that holds each of `runs` runs once."""
+    if not isinstance(programs, list) or not all(
+        isinstance(program, dict)
+        and isinstance(program.get("checkpoints"), str)
+        and isinstance(program.get("runs"), list)
+        for program in programs
+    ):
+        return False
+    indices = [index for program in programs for index in program["runs"]]
+    return all(type(index) is int for index in indices) and sorted(indices) == list(range(runs))
 
 
 def resume_command(argv: list[str], flag: str, directory: str) -> str:

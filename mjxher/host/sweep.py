@@ -27,6 +27,7 @@ from mjxher.host.grid import (
     expand,
     group_runs,
     parse_grid,
+    program_entries,
     run_settings,
 )
 from mjxher.host.options import options_to_json
@@ -179,10 +180,11 @@ def run_sweep(sweep: SweepConfig, print_fn=print) -> dict:
 def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> dict:
     base, options = sweep.base, sweep.options
     settings = [run_settings(r) for r in runs]
-    checkpointers = [Checkpointer(out / "checkpoints" / f"program-{number}",
-                                  options.keep_checkpoints, enabled=options.checkpoint,
-                                  configs=program.runs)
-                     for number, (_, program, _) in enumerate(programs)]  # fmt: skip
+    entries = program_entries({key: indices for key, _, indices in programs})
+    checkpointers = [Checkpointer(out / entry["checkpoints"], options.keep_checkpoints,
+                                  enabled=options.checkpoint, configs=program.runs)
+                     for entry, (_, program, _) in zip(entries, programs,
+                                                       strict=True)]  # fmt: skip
     on_disk = [ProgramOnDisk(indices, program.padded, checkpointer.directory)
                for (_, program, indices), checkpointer in zip(programs, checkpointers,
                                                               strict=True)]  # fmt: skip
@@ -197,7 +199,8 @@ def _run_sweep(sweep, runs, programs, plans, devices, out, stop, print_fn) -> di
             write_json(out / "sweep.json", {
                 "base": {**config_to_json(base), **options_to_json(options)},
                 "grid": list(sweep.grid), "seeds": sweep.seeds,
-                "runs": settings, "devices": len(devices), "memory_plan": plans, **provenance(),
+                "runs": settings, "programs": entries, "devices": len(devices),
+                "memory_plan": plans, **provenance(),
             })  # fmt: skip
 
     axes = [*parse_grid(sweep.grid), *(["seed"] if sweep.seeds > 1 else [])] or ["seed"]

@@ -1,7 +1,8 @@
 """`train.py eval`: deterministic episodes of a checkpointed policy, as training evaluates.
 
 A run directory holds `config.json` and `checkpoints/<epoch>/`; a sweep directory
-holds `sweep.json` and `checkpoints/program-<i>/<epoch>/`. Each state is stacked over
+holds `sweep.json`, which lists its programs (each one's runs and checkpoint folder,
+`checkpoints/program-<i>/`), and their `<epoch>/` checkpoints. Each state is stacked over
 its program's runs (a run's over one; a run saved before runs were programs of one,
 unstacked, is read as it was saved). Only the actor and the observation normaliser are read
 from a checkpoint (the buffer and the optimizers are skipped), so a large sweep's
@@ -26,7 +27,7 @@ import tyro
 
 from mjxher.core import normalizer
 from mjxher.core.config import ConfigError, TrainConfig
-from mjxher.host.grid import group_runs
+from mjxher.host.grid import stored_programs
 from mjxher.host.orbax_quiet import quiet_orbax
 from mjxher.host.rundir import config_from_json, read_json
 
@@ -44,27 +45,30 @@ class NotFinite(ConfigError):
 
 @dataclasses.dataclass(frozen=True)
 class Run:
-    """One trained run: its settings and where its checkpoints are."""
+    """One trained run: its settings, its folder and where its checkpoints are."""
 
     config: TrainConfig
     checkpoints: Path
+    folder: Path  # the run's directory, or its sweep's
     label: str  # the run directory, or the sweep directory and the run's index
     position: int | None = None  # its index along the program's runs axis (sweeps)
     index: int | None = None  # its index in the sweep
 
 
 def sweep_runs(sweep_dir: Path) -> list[Run]:
-    """Every run of a sweep directory, with its program's checkpoints and its position."""
-    saved = read_json(sweep_dir / "sweep.json", hint="")
-    base = config_from_json(saved["base"], f"{sweep_dir / 'sweep.json'}")
+    """Every run of a sweep directory, with its program's checkpoints and its position,
+    as sweep.json lists its programs."""
+    source = sweep_dir / "sweep.json"
+    saved = read_json(source, hint="")
+    base = config_from_json(saved["base"], str(source))
     configs = [dataclasses.replace(base, **settings) for settings in saved["runs"]]
     runs = [None] * len(configs)
-    # The programs in the order mjxher.host.sweep numbers them (the grid's group order).
-    for number, indices in enumerate(group_runs(configs).values()):
-        for position, index in enumerate(indices):
+    for program in stored_programs(saved, str(source)):
+        for position, index in enumerate(program["runs"]):
             runs[index] = Run(
                 config=configs[index],
-                checkpoints=sweep_dir / "checkpoints" / f"program-{number}",
+                checkpoints=sweep_dir / program["checkpoints"],
+                folder=sweep_dir,
                 label=f"{sweep_dir} run {index}",
                 position=position,
                 index=index,
@@ -91,7 +95,9 @@ def find_run(run_dir: Path, run: int | None = None) -> Run:
         raise ConfigError(f"--run applies to sweep directories; {run_dir} is a single run")
     path = run_dir / "config.json"
     config = config_from_json(read_json(path, hint=""), str(path))
-    return Run(config=config, checkpoints=run_dir / "checkpoints", label=str(run_dir))
+    return Run(
+        config=config, checkpoints=run_dir / "checkpoints", folder=run_dir, label=str(run_dir)
+    )
 
 
 def saved_epochs(checkpoints: Path) -> list[int]:
@@ -141,9 +147,7 @@ class RestoredPolicy:
         """Which run and epoch, its settings, and where and from which commit it trained."""
         from mjxher.host.provenance import RUNNING_COMMIT
 
-        folder = self.run.checkpoints.parent if self.run.index is None else (
-            self.run.checkpoints.parents[1])  # fmt: skip
-        saved = folder / ("summary.json" if self.run.index is None else "sweep.json")
+        saved = self.run.folder / ("summary.json" if self.run.index is None else "sweep.json")
         trained = read_json(saved, hint="") or {}
         return {
             "run": self.run.label, "epoch": self.epoch, "sweep_run": self.run.index,
@@ -270,10 +274,10 @@ def trained_success(run: Run, epoch: int) -> float | None:
     from mjxher.host.sweep_tables import read_rows
 
     if run.index is None:
-        path = f"{run.checkpoints.parent}'s metrics.jsonl or metrics.csv"
-        rows = read_history(run.checkpoints.parent)
+        path = f"{run.folder}'s metrics.jsonl or metrics.csv"
+        rows = read_history(run.folder)
     else:
-        path = run.checkpoints.parents[1] / "results.csv"
+        path = run.folder / "results.csv"
         rows = read_rows(path) if path.exists() else []
     columns = ("epoch", "eval_success_rate", *(() if run.index is None else ("run",)))
     rows = [
