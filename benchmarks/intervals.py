@@ -33,7 +33,7 @@ import tyro
 
 from benchmarks.sweep_markdown import markdown, varying_settings
 from mjxher.host.grid import STATIC, TRACED
-from mjxher.host.sweep_tables import read_rows, summarize_setups
+from mjxher.host.tables import read_table, summarize_setups
 
 PIP_LINE = "pip install -e '.[study]' -c constraints.txt"
 
@@ -263,7 +263,7 @@ def read_results(folders: tuple[Path, ...]) -> list[dict]:
         path = folder / "results.csv"
         if not path.exists():
             raise SystemExit(f"error: {path} not found: no epoch of this sweep has finished")
-        results += [{**row, "run": f"{folder}:{row['run']}"} for row in read_rows(path)]
+        results += [{**row, "run": f"{folder}:{row['run']}"} for row in read_table(path)]
     return results
 
 

@@ -7,7 +7,7 @@
 A study that does not fit one session runs in parts (`train.py sweep` per strategy, say);
 this writes the parts as one sweep folder with a sweep's files: results.csv (the runs
 numbered anew, 0, 1, ..., part by part), summary.csv (computed as the sweep computes it,
-`sweep_tables.summarize_setups`, with each setup's fewest and most epochs trained added),
+`tables.summarize_setups`, with each setup's fewest and most epochs trained added),
 sweep.json (every run's settings, with the part, its run number there, its program and
 epochs trained; each part's grid, devices and provenance under `parts`) and timings.json
 (the parts' programs, each naming its part). A merged folder is not a sweep to resume.
@@ -32,7 +32,7 @@ import tyro
 from mjxher.core.config import ConfigError
 from mjxher.host.grid import STATIC, TRACED, parse_grid, stored_programs
 from mjxher.host.rundir import config_from_json, read_json, write_json
-from mjxher.host.sweep_tables import read_rows, summarize_setups, write_csv
+from mjxher.host.tables import read_table, summarize_setups, write_table
 
 # What a part must hold: a finished or stopped sweep writes all three (a sweep killed
 # outright has no timings.json yet).
@@ -70,7 +70,7 @@ def read_part(folder: Path) -> Part:
             "when it ends or is stopped)"
         )
     settings = read_json(folder / "sweep.json", hint="")
-    rows = read_rows(folder / "results.csv")
+    rows = read_table(folder / "results.csv")
     try:
         timings = json.loads((folder / "timings.json").read_text())
     except ValueError as error:
@@ -195,8 +195,8 @@ def merge(part_folders: list[Path], out: Path, print_fn=print) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     grid = [f"{axis}=" + ",".join(_grid_value(v) for v in values)
             for axis, values in union_of_grids(parts).items()]  # fmt: skip
-    write_csv(out / "results.csv", rows)
-    write_csv(out / "summary.csv", summary)
+    write_table(out / "results.csv", rows)
+    write_table(out / "summary.csv", summary)
     write_json(out / "sweep.json", {
         "base": base, "grid": grid, "seeds": len({run["seed"] for run in runs}), "runs": runs,
         "parts": [{"dir": str(part.folder), "runs": len(part.settings["runs"]),

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import tyro
 
-from mjxher.host.sweep_tables import read_rows, summarize_setups
+from mjxher.host.tables import read_table, summarize_setups
 
 SUMMARY_METRICS = ["seeds", "final_success_mean", "final_success_min", "final_success_max",
                    "best_success_mean", "first_epoch_90_mean", "seeds_reaching_90"]  # fmt: skip
@@ -68,7 +68,7 @@ def summary_table(summary: list[dict], setting_columns: list[str]) -> str:
 
 def by_setup_and_epoch(results: list[dict], setting_columns: list[str]) -> dict:
     """{(setup, epoch): rows in seed order}; a setup is named by its varying settings.
-    `results` as `read_rows` types them."""
+    `results` as `read_table` types them."""
     groups = defaultdict(list)
     for row in sorted(results, key=lambda row: row["seed"]):
         setup = " ".join(f"{c}={row[c]}" for c in setting_columns) or "all"
@@ -122,7 +122,7 @@ def read_sweeps(folders: tuple[Path, ...]) -> tuple[list[dict], list[dict]]:
         path = folder / "results.csv"
         if not path.exists():
             raise SystemExit(f"{path} not found: no epoch of this sweep has finished")
-        results += [{**row, "run": f"{folder.name}:{row['run']}"} for row in read_rows(path)]
+        results += [{**row, "run": f"{folder.name}:{row['run']}"} for row in read_table(path)]
         if (folder / "timings.json").exists():
             timings += json.loads((folder / "timings.json").read_text())
         else:

@@ -17,7 +17,7 @@ from pathlib import Path
 import tyro
 
 from mjxher.core.config import TrainConfig
-from mjxher.host.rundir import read_history, summarize
+from mjxher.host.tables import read_history, summarize
 
 REPORT_RUN_S = 60.0  # training seconds of one report-protocol run ...
 REPORT_EPOCHS = TrainConfig().epochs  # ... of the report's 40 epochs

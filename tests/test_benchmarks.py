@@ -23,7 +23,7 @@ from benchmarks.sweep_markdown import main as sweep_markdown
 from benchmarks.targets import Args as TargetsArgs
 from benchmarks.targets import main as targets_main
 from mjxher.core.config import TrainConfig
-from mjxher.host.sweep_tables import write_csv
+from mjxher.host.tables import write_table
 
 
 def test_kernel_count_finds_loops_and_their_trip_counts():
@@ -56,7 +56,7 @@ def test_sweep_markdown_shows_the_varying_settings_and_the_mean_over_seeds(tmp_p
         for seed, per_epoch in enumerate(rates)
         for epoch, success in enumerate(per_epoch, start=1)
     ]  # fmt: skip
-    write_csv(tmp_path / "results.csv", results)
+    write_table(tmp_path / "results.csv", results)
     timings = [{"program": ["reacher", "sample"], "runs": 4, "compile_s": 12.345,
                 "epochs_trained": 2, "seconds_per_epoch": 1.5, "train_s": 3.0},
                {"program": ["reacher", "insert", "ee", "kfinal", 4], "runs": 2, "compile_s": 9.0,
@@ -89,7 +89,7 @@ def test_sweep_markdown_reads_an_experiment_split_over_folders_as_one(tmp_path, 
         folder.mkdir()
         rows = [{"run": seed, "strategy": strategy, "seed": seed, "epoch": 1,
                  "eval_success_rate": success} for seed in (0, 1)]  # fmt: skip
-        write_csv(folder / "results.csv", rows)
+        write_table(folder / "results.csv", rows)
     sweep_markdown(Args((tmp_path / "final", tmp_path / "future")))
     out = capsys.readouterr().out
     assert "| final | 2 | 50.0% |" in out and "| future | 2 | 100.0% |" in out
@@ -97,7 +97,7 @@ def test_sweep_markdown_reads_an_experiment_split_over_folders_as_one(tmp_path, 
 
 def test_sweep_markdown_of_a_killed_sweep_still_shows_its_finished_epochs(tmp_path, capsys):
     # a sweep killed outright (SIGKILL) leaves results.csv but neither summary nor timings
-    write_csv(
+    write_table(
         tmp_path / "results.csv",
         [{"run": 0, "strategy": "future", "seed": 0, "epoch": 1, "eval_success_rate": 0.25}],
     )

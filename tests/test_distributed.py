@@ -15,7 +15,7 @@ from protocols import NO_CHECKPOINTS, THREE_STRATEGIES, TINY, TINY_FLAGS
 
 from mjxher.host.grid import SweepConfig
 from mjxher.host.sweep import run_sweep
-from mjxher.host.sweep_tables import read_rows
+from mjxher.host.tables import read_table
 
 # The suite's tiny closed-form protocol; three runs over two processes of one CPU device
 # each: one padding run, so that each process holds two runs. In one process this is
@@ -89,7 +89,7 @@ def test_a_sweep_over_two_processes_equals_the_same_sweep_in_one(tmp_path):
     summary = lambda out: [line for line in out.splitlines() if "strategy=" in line]  # noqa: E731
     assert len(summary(outputs[0])) == 3 and summary(outputs[0]) == summary(outputs[1])
 
-    sharded = read_rows(tmp_path / "two" / "results.csv")  # written by process 0
+    sharded = read_table(tmp_path / "two" / "results.csv")  # written by process 0
     assert [row["run"] for row in sharded] == [row["run"] for row in single["rows"]] == [0, 1, 2]
     for a, b in zip(sharded, single["rows"], strict=True):
         assert a["strategy"] == b["strategy"]

@@ -41,7 +41,7 @@ from mjxher.host.grid import SweepConfig
 from mjxher.host.lock import DirectoryLock
 from mjxher.host.resume import SWEEP, check_resume
 from mjxher.host.run import train
-from mjxher.host.rundir import read_history
+from mjxher.host.tables import read_history
 
 SINGLE = Run(TINY).but(epochs=2, checkpoint=True)
 TIMES = ("epoch_seconds", "env_steps_per_s", "updates_per_s")
@@ -524,6 +524,28 @@ def test_a_metrics_csv_of_other_columns_without_metrics_jsonl_is_one_error_line(
         f"error: {run_dir / 'metrics.csv'} is not mjxher's: its rows lack epoch, "
         f"eval_success_rate; restore it, choose another --run-name, or delete {run_dir} to "
         "start over"
+    )
+    assert snapshot(run_dir) == before
+
+
+def test_a_metrics_csv_damaged_in_the_middle_is_one_error_line_without_metrics_jsonl(
+    finished, tmp_path
+):
+    """metrics.csv is read by the reader of results.csv: a damaged row before the last is
+    refused, naming its line, where metrics.jsonl holds no rows to read instead."""
+    copy_of(finished, tmp_path)
+    run_dir = tmp_path / "copy"
+    before_rows = read_history(run_dir)
+    lines = (run_dir / "metrics.csv").read_text().splitlines(keepends=True)
+    (run_dir / "metrics.csv").write_text(lines[0] + lines[1][:30] + "\n" + "".join(lines[2:]))
+    assert read_history(run_dir) == before_rows  # metrics.jsonl's
+    (run_dir / "metrics.jsonl").unlink()
+    before = snapshot(run_dir)
+    code, _, err = cli("quick", *TINY_FLAGS, "--epochs", 3, "--out-dir", tmp_path,
+                       "--run-name", "copy")  # fmt: skip
+    assert code == 2 and one_error_line(err) == (
+        f"error: {run_dir / 'metrics.csv'}, line 2, is damaged; restore it, or delete its "
+        "folder to start over"
     )
     assert snapshot(run_dir) == before
 

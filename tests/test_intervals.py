@@ -18,7 +18,7 @@ from benchmarks.intervals import (  # noqa: E402
     main,
     setups_of,
 )
-from mjxher.host.sweep_tables import write_csv  # noqa: E402
+from mjxher.host.tables import write_table  # noqa: E402
 
 # Per setup, each seed's success rate in epochs 1 to 4. future: 8 seeds, so that the IQM
 # trims two from each end; final: 3, whose IQM is their mean; none never reaches 90%.
@@ -90,7 +90,7 @@ def test_the_per_epoch_curve_is_each_epochs_iqm_inside_its_band():
 
 
 def test_the_table_has_a_row_per_setup_and_the_figures_are_written(tmp_path, capsys):
-    write_csv(tmp_path / "results.csv", _results())
+    write_table(tmp_path / "results.csv", _results())
     curves, versus = tmp_path / "curves.png", tmp_path / "k.png"
     main(Args((tmp_path,), reps=300, curves=curves, versus_k=versus))
     out = capsys.readouterr().out.splitlines()
@@ -117,7 +117,7 @@ def test_runs_cut_short_are_read_over_the_epochs_all_of_them_have(tmp_path):
 
 
 def test_without_rliable_it_says_how_to_install_it(tmp_path):
-    write_csv(tmp_path / "results.csv", _results())
+    write_table(tmp_path / "results.csv", _results())
     hide = "import sys; sys.modules['rliable'] = None; sys.argv[1:] = [sys.argv[1]]; "
     done = subprocess.run(
         [sys.executable, "-c", hide + "import runpy; runpy.run_path('benchmarks/intervals.py', "

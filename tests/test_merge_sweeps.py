@@ -18,7 +18,7 @@ from benchmarks.merge_sweeps import merge
 from mjxher import ConfigError
 from mjxher.host.grid import SweepConfig
 from mjxher.host.sweep import run_sweep
-from mjxher.host.sweep_tables import read_rows
+from mjxher.host.tables import read_table
 
 SETTINGS = ("strategy", "k", "seed", "learning_rate", "env")
 
@@ -56,7 +56,7 @@ def test_one_program_and_two_parts_merge_into_the_same_table(study, tmp_path):
     lines = []
     merged_two = merge([study / "final", study / "future"], tmp_path / "from_two", lines.append)
     assert lines == [f"merged 2 parts, 4 runs in 2 setups, into {tmp_path / 'from_two'}"]
-    one, two = (read_rows(tmp_path / name / "results.csv") for name in ("from_one", "from_two"))
+    one, two = (read_table(tmp_path / name / "results.csv") for name in ("from_one", "from_two"))
     assert len(one) == len(two) == 4 * 2
     assert sorted(row["run"] for row in two) == [0, 0, 1, 1, 2, 2, 3, 3]  # renumbered uniquely
     # The same runs, settings and seeds, in the same order ...
@@ -68,7 +68,7 @@ def test_one_program_and_two_parts_merge_into_the_same_table(study, tmp_path):
     # relative; the future runs' are equal bit for bit).
     for mine, theirs in zip(_untimed(one), _untimed(two), strict=True):
         _close(mine, theirs)
-    assert read_rows(study / "one" / "results.csv") == one  # a merge of one part: itself
+    assert read_table(study / "one" / "results.csv") == one  # a merge of one part: itself
     assert len(merged_one["summary"]) == len(merged_two["summary"]) == 2
     for mine, theirs in zip(merged_one["summary"], merged_two["summary"], strict=True):
         _close(mine, theirs)

@@ -21,8 +21,8 @@ from mjxher.core.config import ConfigError
 from mjxher.host.grid import SweepConfig, stored_programs
 from mjxher.host.options import RunOptions
 from mjxher.host.run import train
-from mjxher.host.rundir import read_history
 from mjxher.host.sweep import run_sweep
+from mjxher.host.tables import read_history
 from mjxher.trained.evaluate import EvalConfig, find_run, restore_policy
 from mjxher.trained.evaluate import main as eval_main
 from mjxher.trained.export import ExportConfig

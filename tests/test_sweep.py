@@ -35,7 +35,7 @@ from mjxher.host.options import RunOptions
 from mjxher.host.programs import Program
 from mjxher.host.run import train
 from mjxher.host.sweep import run_sweep
-from mjxher.host.sweep_tables import read_rows
+from mjxher.host.tables import read_table, write_table
 
 COMPARED = ["eval_success_rate", "eval_return", "eval_final_distance", "critic_loss",
             "actor_loss", "q_mean", "entropy", "train_success_rate"]  # fmt: skip
@@ -132,14 +132,14 @@ def stopped_and_resumed(tmp_path_factory):
         patch.setattr(Program, "dispatch", dispatch_then_ctrl_c)
         code, stopped, _ = cli(*argv)
     (sweep_dir,) = out.iterdir()
-    stopped_rows = read_rows(sweep_dir / "results.csv")
+    stopped_rows = read_table(sweep_dir / "results.csv")
     stopped_timings = json.loads((sweep_dir / "timings.json").read_text())
     resume = shlex.split(stopped.splitlines()[-1].removeprefix("resume with: "))
     resumed_code, resumed, _ = cli(*resume[2:])
     base = dataclasses.replace(TINY, epochs=2)
     sweep = SweepConfig(base=base, options=RunOptions(out_dir=out), grid=GRID, name=sweep_dir.name)
     straight = run_sweep(dataclasses.replace(sweep, name="straight"), lambda *_: None)
-    result = {"dir": str(sweep_dir), "rows": read_rows(sweep_dir / "results.csv")}
+    result = {"dir": str(sweep_dir), "rows": read_table(sweep_dir / "results.csv")}
     return SimpleNamespace(sweep=sweep, argv=argv, code=code, stopped=stopped,
                            stopped_rows=stopped_rows, stopped_timings=stopped_timings,
                            resume=resume, resumed_code=resumed_code, resumed=resumed,
@@ -182,14 +182,28 @@ def test_sweep_writes_tidy_results_and_a_summary(sweep_result):
 def test_a_damaged_results_csv_loses_only_a_cut_row_or_is_one_clear_error(sweep_result, tmp_path):
     _, result = sweep_result
     text = (Path(result["dir"]) / "results.csv").read_text()
-    whole = read_rows(Path(result["dir"]) / "results.csv")
+    whole = read_table(Path(result["dir"]) / "results.csv")
     cut = tmp_path / "results.csv"
     cut.write_text(text[: len(text) - 40])  # killed mid-row: that row is not one
-    assert read_rows(cut) == whole[:-1]
+    assert read_table(cut) == whole[:-1]
     lines = text.splitlines(keepends=True)
     cut.write_text(lines[0] + lines[1][:30] + "\n" + "".join(lines[2:]))
     with pytest.raises(ConfigError, match=r"results.csv, line 2, is damaged"):
-        read_rows(cut)
+        read_table(cut)
+
+
+def test_results_csv_reads_back_to_the_rows_and_the_bytes_it_was_written_from(
+    stopped_and_resumed, tmp_path
+):
+    """The one reader and writer of every table (tables.read_table, write_table)."""
+    straight = stopped_and_resumed.straight
+    path = Path(straight["dir"]) / "results.csv"
+    rows = read_table(path)
+    assert rows == straight["rows"]
+    assert {type(rows[0][name]) for name in ("run", "k", "seed", "epoch")} == {int}
+    assert (rows[0]["strategy"], rows[0]["diverged"]) == ("future", False)
+    write_table(tmp_path / "results.csv", rows)
+    assert (tmp_path / "results.csv").read_bytes() == path.read_bytes()
 
 
 def test_a_sweep_whose_results_csv_was_cut_resumes_to_the_same_rows(sweep_result, tmp_path):
@@ -289,7 +303,7 @@ def test_a_diverging_run_is_marked_and_the_others_are_unharmed(tmp_path):
                    grid=grids["1e3"]))) if run.learning_rate == 1e3]  # fmt: skip
     assert absurd["diverged"] == absurd_runs == [1, 3, 5, 7] and sane["diverged"] == []
     assert sum("diverged in epoch 1" in message for message in messages) == 4
-    rows = read_rows(tmp_path / "absurd" / "results.csv")
+    rows = read_table(tmp_path / "absurd" / "results.csv")
     assert {row["run"] for row in rows if row["diverged"]} == set(absurd_runs)
     for mine, theirs in zip(rows, sane["rows"], strict=True):
         if mine["run"] not in absurd_runs:

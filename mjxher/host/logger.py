@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-import os
+from collections.abc import Sequence
 from pathlib import Path
+
+from mjxher.host.rundir import write_text
+from mjxher.host.tables import write_table
 
 
 class MetricsWriter:
-    """Appends one row per epoch to `metrics.jsonl` and `metrics.csv`, and TensorBoard scalars."""
+    """A run's rows, one per epoch: appended to `metrics.jsonl`, `metrics.csv` written
+    whole (`tables.write_table`), and TensorBoard scalars.
 
-    def __init__(self, run_dir: Path, tensorboard: bool = True):
+    `rows` are the rows it starts from (a resume's, without those of epochs no checkpoint
+    holds): both files are written whole with them first, each file whole or not at all."""
+
+    def __init__(self, run_dir: Path, tensorboard: bool = True, rows: Sequence[dict] = ()):
         self.run_dir = run_dir
+        self.rows = list(rows)
+        write_text(run_dir / "metrics.jsonl", "".join(json.dumps(row) + "\n" for row in rows))
+        write_table(run_dir / "metrics.csv", self.rows)
         self._jsonl = open(run_dir / "metrics.jsonl", "a")  # noqa: SIM115
-        self._csv_path = run_dir / "metrics.csv"
-        self._csv_fields: list[str] | None = None
-        if self._csv_path.exists():
-            with open(self._csv_path) as f:
-                self._csv_fields = next(csv.reader(f), None)
         self._tb = None
         if tensorboard:
             from tensorboardX import SummaryWriter
@@ -29,14 +32,8 @@ class MetricsWriter:
     def write(self, row: dict) -> None:
         self._jsonl.write(json.dumps(row) + "\n")
         self._jsonl.flush()
-        new = self._csv_fields is None
-        if new:
-            self._csv_fields = list(row)
-        with open(self._csv_path, "a", newline="") as f:
-            writer = csv.DictWriter(f, self._csv_fields, extrasaction="ignore")
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+        self.rows.append(row)
+        write_table(self.run_dir / "metrics.csv", self.rows)
         if self._tb is not None:
             for name, value in row.items():
                 if isinstance(value, int | float) and name != "epoch":
@@ -47,23 +44,3 @@ class MetricsWriter:
         self._jsonl.close()
         if self._tb is not None:
             self._tb.close()
-
-
-def rewrite_metrics(run_dir: Path, rows: list[dict]) -> None:
-    """Replace `metrics.jsonl` and `metrics.csv` with `rows`, each file whole or not at all
-    (a resume drops the rows of epochs that no checkpoint holds)."""
-    jsonl = "".join(json.dumps(row) + "\n" for row in rows)
-    table = io.StringIO(newline="")
-    if rows:
-        writer = csv.DictWriter(table, list(rows[0]), extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-    for name, text in (("metrics.jsonl", jsonl), ("metrics.csv", table.getvalue())):
-        path = run_dir / name
-        if not text:
-            path.unlink(missing_ok=True)
-            continue
-        temporary = path.with_name(f".{name}.tmp")
-        with open(temporary, "w", newline="") as f:
-            f.write(text)
-        os.replace(temporary, path)

@@ -17,18 +17,12 @@ from pathlib import Path
 from mjxher.core.config import ConfigError
 from mjxher.host.checkpoint import Checkpointer
 from mjxher.host.grid import SweepConfig, parse_grid
-from mjxher.host.rundir import (
-    history_table,
-    read_json,
-    refuse_changed_settings,
-    settings_differences,
-)
-from mjxher.host.sweep_tables import read_rows
+from mjxher.host.rundir import read_json, refuse_changed_settings, settings_differences
+from mjxher.host.tables import history_table, read_table
 
 
 def _results(directory: Path) -> tuple[Path, list[dict]]:
-    path = directory / "results.csv"
-    return path, (read_rows(path) if path.exists() else [])
+    return directory / "results.csv", read_table(directory / "results.csv")
 
 
 @dataclasses.dataclass(frozen=True)

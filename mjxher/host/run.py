@@ -20,20 +20,14 @@ from mjxher.core.config import TrainConfig
 from mjxher.host.checkpoint import Checkpointer
 from mjxher.host.epochs import DeferredWrite, FolderRecord, ProgramRecord, RunEpoch, train_programs
 from mjxher.host.grid import SweepConfig
-from mjxher.host.logger import MetricsWriter, rewrite_metrics
+from mjxher.host.logger import MetricsWriter
 from mjxher.host.options import RunOptions, options_to_json
 from mjxher.host.programs import Program
 from mjxher.host.provenance import provenance
 from mjxher.host.resume import RUN, ProgramOnDisk, check_resume
-from mjxher.host.rundir import (
-    RunError,
-    check_name,
-    config_to_json,
-    open_directory,
-    summarize,
-    write_json,
-)
+from mjxher.host.rundir import RunError, check_name, config_to_json, open_directory, write_json
 from mjxher.host.signals import StopSignals
+from mjxher.host.tables import summarize
 
 __all__ = ["train"]
 
@@ -102,8 +96,8 @@ class RunRecord(ProgramRecord, FolderRecord):
         # The settings, and where and how it ran, as every version wrote them.
         settings = {**config_to_json(self.config), **options_to_json(self.options)}
         write_json(self.run_dir / "config.json", settings)
-        rewrite_metrics(self.run_dir, self.history)  # drops rows of epochs no checkpoint holds
-        self.writer = MetricsWriter(self.run_dir, tensorboard=self.tensorboard)
+        # Both tables written again: without the rows of epochs no checkpoint holds.
+        self.writer = MetricsWriter(self.run_dir, self.tensorboard, rows=self.history)
 
     def compiling(self) -> None:
         config = self.config

@@ -1,4 +1,5 @@
-"""A run's (or sweep's) directory: its name, its creation and lock, its stored settings.
+"""A run's (or sweep's) directory: its name, its creation and lock, its stored settings
+(its tables: `mjxher.host.tables`).
 
 Everything here runs before anything is compiled, and every refusal is a
 `ConfigError` whose message is one line for the user. Files are written whole or
@@ -8,7 +9,6 @@ settings or tables.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import os
@@ -131,87 +131,6 @@ def config_from_json(saved: dict, source: str = "config.json") -> TrainConfig:
     if "hidden_sizes" in settings:
         settings["hidden_sizes"] = tuple(settings["hidden_sizes"])
     return TrainConfig(**settings)
-
-
-def summarize(history: list[dict], target: float = 0.9) -> dict:
-    """Final and best success, and the first epoch (1-based) reaching `target`."""
-    success = [row["eval_success_rate"] for row in history]
-    reached = [row["epoch"] for row in history if row["eval_success_rate"] >= target]
-    return {
-        "epochs_done": len(history),
-        "final_success_rate": success[-1] if success else None,
-        "best_success_rate": max(success) if success else None,
-        f"first_epoch_success_{int(target * 100)}": reached[0] if reached else None,
-    }
-
-
-def read_history(run_dir: Path) -> list[dict]:
-    """A run's rows, one per finished epoch: metrics.jsonl's (a last line cut short by a
-    killed process is not one), or metrics.csv's where that file holds more, as when
-    metrics.jsonl was deleted or damaged (both are appended together, row by row)."""
-    return history_table(run_dir)[1]
-
-
-def history_table(run_dir: Path) -> tuple[Path, list[dict]]:
-    """The file `read_history` reads a run's rows from, and those rows."""
-    rows = _jsonl_rows(run_dir / "metrics.jsonl")
-    table = _csv_rows(run_dir / "metrics.csv")
-    if len(table) > len(rows):
-        return run_dir / "metrics.csv", table
-    return run_dir / "metrics.jsonl", rows
-
-
-def _jsonl_rows(path: Path) -> list[dict]:
-    rows = []
-    if path.exists():
-        for line in path.read_text(errors="replace").splitlines():
-            try:
-                rows.append(json.loads(line))
-            except ValueError:
-                break
-    return rows
-
-
-def _csv_rows(path: Path) -> list[dict]:
-    """metrics.csv's whole rows, each value read back as the number or flag it was."""
-    if not path.exists():
-        return []
-    reader = csv.reader(whole_lines(path))
-    header = next(reader, None)
-    rows = []
-    for values in reader:
-        if header is None or len(values) != len(header):
-            break
-        rows.append({name: _value(value) for name, value in zip(header, values, strict=True)})
-    return rows
-
-
-def check_columns(rows: list[dict], columns: tuple[str, ...], source) -> list[dict]:
-    """`rows` as read from `source`, refused in one line where one lacks a column that
-    mjxher's metrics.csv or results.csv has."""
-    if any(column not in row for row in rows for column in columns):
-        raise ConfigError(f"{source} is not mjxher's: its rows lack {', '.join(columns)}")
-    return rows
-
-
-def whole_lines(path: Path) -> list[str]:
-    """The lines of a table that a killed process may have cut mid-row: a last line
-    without its newline is left out (its last number may be cut short too)."""
-    text = path.read_text(errors="replace")
-    lines = text.splitlines()
-    return lines if text.endswith("\n") else lines[:-1]
-
-
-def _value(text: str):
-    """A CSV cell as the JSON value it was written from: str() of an int, float or bool."""
-    if text in ("True", "False"):
-        return text == "True"
-    for parse in (int, float):
-        try:
-            return parse(text)
-        except ValueError:
-            pass
-    return text
 
 
 def _flag(name: str) -> str:

@@ -4,7 +4,7 @@ The grid (`mjxher.host.grid`) groups runs by their static settings; each group i
 program, and the sweep says so before it starts. Runs are sharded over the local
 devices (or over every host's devices after `jax.distributed.initialize`) along a
 mesh axis `runs`. The programs train through the host loop a single run uses
-(`mjxher.host.epochs`); results go to tidy tables (`mjxher.host.sweep_tables`). A sweep
+(`mjxher.host.epochs`); results go to tidy tables (`mjxher.host.tables`). A sweep
 survives what a single run survives (docs/FAULTS.md); a run that diverges is marked in
 the tables, and the others go on.
 """
@@ -36,7 +36,7 @@ from mjxher.host.provenance import provenance
 from mjxher.host.resume import SWEEP, ProgramOnDisk, check_resume
 from mjxher.host.rundir import check_name, config_to_json, open_directory, write_json
 from mjxher.host.signals import StopSignals
-from mjxher.host.sweep_tables import summarize_setups, write_csv
+from mjxher.host.tables import summarize_setups, write_table
 
 
 @dataclasses.dataclass
@@ -64,7 +64,7 @@ class SweepRecord(FolderRecord):
         self.summary = summarize_setups(self.all_rows())
         if jax.process_index() == 0 and self.timings:  # else no program restored: no change
             try:
-                write_csv(self.out / "summary.csv", self.summary)
+                write_table(self.out / "summary.csv", self.summary)
                 write_json(self.out / "timings.json", self.timings)
             except OSError:
                 if status != "failed":  # else the first failure is the one to report
@@ -134,7 +134,7 @@ class SweepProgramRecord(ProgramRecord):
         def write():
             sweep.rows.extend(rows)
             if jax.process_index() == 0:
-                write_csv(sweep.out / "results.csv", sweep.all_rows())
+                write_table(sweep.out / "results.csv", sweep.all_rows())
             sweep.print_fn(line)
 
         return DeferredWrite(write)

@@ -12,7 +12,6 @@ checkpoint restores in little memory.
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import json
 import logging
@@ -30,6 +29,7 @@ from mjxher.core.config import ConfigError, TrainConfig
 from mjxher.host.grid import stored_programs
 from mjxher.host.orbax_quiet import quiet_orbax
 from mjxher.host.rundir import config_from_json, read_json
+from mjxher.host.tables import write_table
 
 if TYPE_CHECKING:
     from mjxher.core.sac import SACState
@@ -270,15 +270,14 @@ def evaluate(policy: RestoredPolicy, episodes: int = 500, seed: int = 0) -> dict
 
 def trained_success(run: Run, epoch: int) -> float | None:
     """The success rate that training's own evaluation measured after `epoch`, if logged."""
-    from mjxher.host.rundir import check_columns, read_history
-    from mjxher.host.sweep_tables import read_rows
+    from mjxher.host.tables import check_columns, read_history, read_table
 
     if run.index is None:
         path = f"{run.folder}'s metrics.jsonl or metrics.csv"
         rows = read_history(run.folder)
     else:
         path = run.folder / "results.csv"
-        rows = read_rows(path) if path.exists() else []
+        rows = read_table(path)
     columns = ("epoch", "eval_success_rate", *(() if run.index is None else ("run",)))
     rows = [
         row
@@ -371,9 +370,6 @@ def _evaluate_sweep(config: EvalConfig, print_fn) -> int:
                      "trained_eval_success_rate": trained})  # fmt: skip
     epochs = sorted({row["epoch"] for row in rows})
     path = config.csv or Path(config.run_dir) / f"eval-epoch{'-'.join(map(str, epochs))}.csv"
-    with open(path, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_table(path, rows)
     print_fn(f"wrote {path}")
     return 0

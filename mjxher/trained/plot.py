@@ -13,8 +13,8 @@ import tyro
 
 from mjxher.core.config import ConfigError, TrainConfig
 from mjxher.host.grid import STATIC, TRACED, parse_grid
-from mjxher.host.rundir import check_columns, read_json
-from mjxher.host.sweep_tables import SETTING_DEFAULTS, read_rows
+from mjxher.host.rundir import read_json
+from mjxher.host.tables import SETTING_DEFAULTS, check_columns, read_table
 
 SETTINGS = (*TRACED, *STATIC)
 # Settings of a folder's base run that no figure tells setups apart by.
@@ -49,13 +49,13 @@ def read_epochs(folder: Path) -> list[dict]:
     """Rows (one per run and epoch, with the run's settings) of a run or sweep folder."""
     if (folder / "results.csv").exists():
         rows = check_columns(
-            read_rows(folder / "results.csv"), ("run", *DRAWN), folder / "results.csv"
+            read_table(folder / "results.csv"), ("run", *DRAWN), folder / "results.csv"
         )
         base = _base(read_json(folder / "sweep.json", hint="").get("base", {}))
         return [{**row, "run": f"{folder}:{row['run']}", "base": base} for row in rows]
     if (folder / "metrics.csv").exists() and (folder / "config.json").exists():
         settings = read_json(folder / "config.json", hint="")
-        rows = check_columns(read_rows(folder / "metrics.csv"), DRAWN, folder / "metrics.csv")
+        rows = check_columns(read_table(folder / "metrics.csv"), DRAWN, folder / "metrics.csv")
         return [{**{n: settings.get(n, SETTING_DEFAULTS[n]) for n in SETTINGS},
                  "seed": settings.get("seed"), "base": _base(settings),
                  **row, "run": str(folder)} for row in rows]  # fmt: skip
