@@ -7,7 +7,7 @@
 A study that does not fit one session runs in parts (`train.py sweep` per strategy, say);
 this writes the parts as one sweep folder with a sweep's files: results.csv (the runs
 numbered anew, 0, 1, ..., part by part), summary.csv (computed as the sweep computes it,
-`sweep_tables.summarize_setups`, with each setup's fewest and most epochs trained added),
+`tables.summarize_setups`, with each setup's fewest and most epochs trained added),
 sweep.json (every run's settings, with the part, its run number there, its program and
 epochs trained; each part's grid, devices and provenance under `parts`) and timings.json
 (the parts' programs, each naming its part). A merged folder is not a sweep to resume.
@@ -30,9 +30,9 @@ from pathlib import Path
 import tyro
 
 from mjxher.core.config import ConfigError
-from mjxher.host.grid import STATIC, TRACED, parse_grid, program_label
+from mjxher.host.grid import STATIC, TRACED, parse_grid, stored_programs
 from mjxher.host.rundir import config_from_json, read_json, write_json
-from mjxher.host.sweep_tables import read_rows, summarize_setups, write_csv
+from mjxher.host.tables import read_table, summarize_setups, write_table
 
 # What a part must hold: a finished or stopped sweep writes all three (a sweep killed
 # outright has no timings.json yet).
@@ -70,7 +70,7 @@ def read_part(folder: Path) -> Part:
             "when it ends or is stopped)"
         )
     settings = read_json(folder / "sweep.json", hint="")
-    rows = read_rows(folder / "results.csv")
+    rows = read_table(folder / "results.csv")
     try:
         timings = json.loads((folder / "timings.json").read_text())
     except ValueError as error:
@@ -130,12 +130,6 @@ def check_one_study(parts: list[Part]) -> list[str]:
     return axes
 
 
-def _program(base, run: dict) -> list:
-    """The key of the compiled program that trained `run` (timings.json's `program`)."""
-    config = dataclasses.replace(base, **{n: run[n] for n in SETTINGS if n in run})
-    return list(program_label(config))
-
-
 def union_of_grids(parts: list[Part]) -> dict[str, list]:
     """Each axis of the parts' grids with every value any part gives it, in order."""
     axes: dict[str, list] = {}
@@ -169,6 +163,10 @@ def merge(part_folders: list[Path], out: Path, print_fn=print) -> dict:
 
     rows, runs, timings = [], [], []
     for number, part in enumerate(parts):
+        # The label of the program that trained each run (timings.json's `program`).
+        source = str(part.folder / "sweep.json")
+        programs = {index: program["label"] for program in stored_programs(part.settings, source)
+                    for index in program["runs"]}  # fmt: skip
         renumbered: dict[int, int] = {}
         epochs_done: dict[int, int] = {}
         for row in part.rows:
@@ -178,7 +176,7 @@ def merge(part_folders: list[Path], out: Path, print_fn=print) -> dict:
                 continue  # no epoch of it finished: not in any table
             renumbered[index] = len(runs)
             runs.append({**run, "part": number, "part_dir": str(part.folder), "part_run": index,
-                         "program": _program(config, run),
+                         "program": programs[index],
                          "epochs_done": epochs_done[index]})  # fmt: skip
         rows += [{**row, "run": renumbered[row["run"]]} for row in part.rows]
         timings += [{**timing, "part": str(part.folder)} for timing in part.timings]
@@ -197,8 +195,8 @@ def merge(part_folders: list[Path], out: Path, print_fn=print) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     grid = [f"{axis}=" + ",".join(_grid_value(v) for v in values)
             for axis, values in union_of_grids(parts).items()]  # fmt: skip
-    write_csv(out / "results.csv", rows)
-    write_csv(out / "summary.csv", summary)
+    write_table(out / "results.csv", rows)
+    write_table(out / "summary.csv", summary)
     write_json(out / "sweep.json", {
         "base": base, "grid": grid, "seeds": len({run["seed"] for run in runs}), "runs": runs,
         "parts": [{"dir": str(part.folder), "runs": len(part.settings["runs"]),
