@@ -258,12 +258,13 @@ def test_a_held_start_keeps_the_cube_while_the_fingers_close_and_drops_it_when_t
     """A grasped start is a grasp: closing holds the cube through an episode, opening lets
     it fall to the table."""
     key = jax.random.PRNGKey(4)
-    results = {}
-    for grip in (-1.0, 1.0):
-        policy = lambda obs, _k, grip=grip: jnp.zeros((obs.shape[0], 4)).at[:, 3].set(grip)  # noqa: E731
-        obs, _ = rollout(env, policy, key, 32, env.episode_length, training_reset(env, 1.0))
-        results[grip] = np.asarray(obs)
-    held, dropped = results[-1.0], results[1.0]
+
+    @jax.jit  # one program, the grip an argument
+    def episodes(grip):
+        policy = lambda obs, _k: jnp.zeros((obs.shape[0], 4)).at[:, 3].set(grip)  # noqa: E731
+        return rollout(env, policy, key, 32, env.episode_length, training_reset(env, 1.0))[0]
+
+    held, dropped = (np.asarray(episodes(jnp.float32(grip))) for grip in (-1.0, 1.0))
     gap = np.linalg.norm(held[:, -1, OBJECT] - held[:, -1, EE], axis=-1)
     assert np.all(gap < 0.03), gap.max()  # slid down the fingers by 2 cm at most
     assert np.allclose(dropped[:, -1, OBJECT][:, 2], env.object_size / 2, atol=2e-3)
