@@ -13,6 +13,10 @@ from envs import goals
 # How a Panda task reads its action: an ee displacement, or joint-angle increments.
 Control = Literal["ee", "joints"]
 CONTROLS = get_args(Control)
+# Steps per episode of every task: its reference's time limit (Gymnasium Reacher-v5's,
+# panda-gym v3's, the report's). The tasks never end early; `TrainConfig.steps` defaults
+# to this and may be shorter, never longer.
+EPISODE_LENGTH = 50
 
 
 def layout_slices(parts) -> list[dict]:
@@ -28,13 +32,14 @@ class GoalEnv(Env, abc.ABC):
     """A brax `Env` over MJX with a goal that HER can read and rewrite.
 
     The observation always carries the desired goal, so one array per step is
-    enough to store, relabel and feed the networks. Subclasses set `goal_size`,
-    `episode_length` and `default_threshold` and implement the three goal methods; an
-    env is built from static settings only (reward and success are `envs.goals`').
+    enough to store, relabel and feed the networks. Subclasses set `goal_size` and
+    `default_threshold` (and `episode_length`, where not `EPISODE_LENGTH`) and implement
+    the three goal methods; an env is built from static settings only (reward and
+    success are `envs.goals`').
     """
 
     goal_size: int
-    episode_length: int
+    episode_length: int = EPISODE_LENGTH  # the most steps an episode of it may run
     default_threshold: float  # the reference task's success threshold, in metres
 
     @abc.abstractmethod

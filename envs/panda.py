@@ -61,7 +61,6 @@ class PandaReach(GoalEnv):
     """
 
     goal_size = 3
-    episode_length = 50
     default_threshold = 0.05
     n_substeps = 20
     ee_step = 0.05  # m per unit action

@@ -32,7 +32,6 @@ class Reacher(GoalEnv):
     """
 
     goal_size = 2
-    episode_length = 50
     default_threshold = 0.015
     frame_skip = 2
     target_radius = 0.2

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from envs import ENV_NAMES, make_env
+from envs import ENV_NAMES, env_class, make_env
 from mjxher.core import config as config_module
 from mjxher.core.config import PROGRAM, TRACED, ConfigError, HParams, TrainConfig, settings_of_role
 from mjxher.core.config import _setting as setting
@@ -49,6 +49,15 @@ def test_grasp_start_is_a_share_and_only_where_a_cube_can_be_held(settings, mess
     with pytest.raises(ConfigError, match=message):
         TrainConfig(**settings).validate()
     TrainConfig(env="panda-pick-and-place", grasp_start=1.0).validate()
+
+
+@pytest.mark.parametrize("env", ENV_NAMES)
+def test_steps_default_to_the_envs_episode_and_may_not_exceed_it(env):
+    length = env_class(env).episode_length
+    assert TrainConfig(env=env).steps == length
+    TrainConfig(env=env, steps=1).validate()
+    with pytest.raises(ConfigError, match=f"--steps {length + 1} is longer than {env}'s"):
+        TrainConfig(env=env, steps=length + 1).validate()
 
 
 @pytest.mark.parametrize("strategy", ["kfinal", "future", "episode", "random"])

@@ -24,7 +24,7 @@ import flax.struct
 import jax.numpy as jnp
 
 from envs import ENV_NAMES, env_class, make_env
-from envs.base import CONTROLS, Control
+from envs.base import CONTROLS, EPISODE_LENGTH, Control
 from envs.goals import REWARD_TYPES, RewardType
 from mjxher.core import her
 from mjxher.core.her import RELABEL_MODES, RelabelMode
@@ -151,8 +151,9 @@ class TrainConfig:
     """Cycles per epoch."""
     episodes: int = 16
     """Episodes collected per cycle, as one batched rollout."""
-    steps: int = 50
-    """Steps per episode."""
+    steps: int = EPISODE_LENGTH
+    """Steps per episode: at most the env's episode length (50, its reference task's time
+    limit); fewer for a quick run."""
     updates: int = 40
     """SAC gradient steps per cycle, fused in one scan."""
     batch_size: int = 256
@@ -229,6 +230,13 @@ class TrainConfig:
                 raise ConfigError(
                     f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}"
                 )
+        episode_length = env_class(self.env).episode_length
+        if self.steps > episode_length:
+            raise ConfigError(
+                f"--steps {self.steps} is longer than {self.env}'s episodes "
+                f"({episode_length} steps, its reference task's time limit); give --steps <= "
+                f"{episode_length}"
+            )
         if self.eval_episodes < 1:
             raise ConfigError(f"--eval-episodes must be >= 1, got {self.eval_episodes}")
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
