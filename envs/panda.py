@@ -166,16 +166,12 @@ class PandaReach(GoalEnv):
             qpos=qpos,
             qvel=jnp.zeros(self.mj_model.nv, qpos.dtype),
             ctrl=jnp.zeros(self.mj_model.nu, qpos.dtype),
-            mocap_pos=self._mocap_positions(qpos, goal),
+            mocap_pos=goal[None].astype(qpos.dtype),  # the goal's marker
         )
         data = mjx.forward(self.model, data)
         obs = self._observation(data)
         zero = jnp.zeros((), jnp.float32)
         return State(data, obs, self.task_reward(self.achieved_goal(obs), goal), zero, {})
-
-    def _mocap_positions(self, qpos: jax.Array, goal: jax.Array) -> jax.Array:
-        """The mocap bodies' positions at rest: the goal's marker alone here."""
-        return goal[None].astype(qpos.dtype)
 
     def step(self, state: State, action: jax.Array) -> State:
         data = state.pipeline_state

@@ -127,15 +127,16 @@ class PandaPickAndPlace(PandaPush):
         fingers = self._finger_targets(qpos[FINGERS], action[-1])
         return userdata, (hand, jnp.broadcast_to(fingers, (len(hand), 2)))
 
-    def _inputs(self, data, target):
+    def _motor_forces(self, qpos, qvel, target):
+        """The hand's motor forces and the fingers' (ctrl, 5)."""
         hand, fingers = target
-        hand = self._hand_forces(data.qpos, data.qvel, hand)
-        fingers = self._finger_forces(data.qpos[FINGERS], data.qvel[FINGERS], fingers)
+        hand = self._hand_forces(qpos, qvel, hand)
+        fingers = self._finger_forces(qpos[FINGERS], qvel[FINGERS], fingers)
         # The fingers slide along world -y and +y on the hand: as its motors accelerate
         # it along y, each finger needs its mass times that to keep its place on it
         # (else a finger at the end of its range slides past, with no limit to stop it).
         carry = self._finger_mass * (hand[1] - self._hand_weight[1]) / self._hand_mass
-        return data.replace(ctrl=jnp.concatenate([hand, fingers + carry * self._finger_axis]))
+        return jnp.concatenate([hand, fingers + carry * self._finger_axis])
 
     def _finger_targets(self, fingers: jax.Array, action: jax.Array) -> jax.Array:
         """Each finger's target (2): half of the current width + 0.2 m x action
@@ -150,7 +151,7 @@ class PandaPickAndPlace(PandaPush):
         constraint `position_gain (target - q) / h` of its 2 ms step h (held over the
         MJX step H), its impulse at most 170 N x H,
         through the finger's own mass (PyBullet solves all 9 motors with the contacts
-        in one problem; here the hand's motion is added by `_inputs`, and gravity along
+        in one problem; here the hand's motion is added by `_motor_forces`, and gravity along
         the finger's axis is left out). The range 0-0.04 m acts as Bullet's
         joint limit would on a free finger: the wanted speed stops at the range's end,
         so a finger pressed closed or open rests there, with no limit constraint.

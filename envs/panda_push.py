@@ -60,6 +60,24 @@ def _rotate(quat: jax.Array, vec: jax.Array) -> jax.Array:
     return vec + w * t + jnp.cross(axis, t)
 
 
+class Table:
+    """The table part of an object task: panda_push.xml's fixed top, the goal's marker the
+    only mocap body, nothing applied to the object. A task with another table names its
+    own class (`PandaPush.table_type`, PandaSlide's `SlideTable`); the env builds it on
+    the task's model."""
+
+    def __init__(self, model: mujoco.MjModel):
+        del model  # a fixed table reads nothing from the model
+
+    def mocap_positions(self, qpos: jax.Array, goal: jax.Array) -> jax.Array:
+        """The mocap bodies' positions at rest: the goal's marker."""
+        return goal[None].astype(qpos.dtype)
+
+    def inputs(self, data: mjx.Data) -> mjx.Data:
+        """What the table sets before an MJX step (besides the motors): nothing."""
+        return data
+
+
 class PandaPush(PandaReachAnalytic):
     """The Panda, gripper blocked closed, must push a 4 cm cube to a goal on the table.
 
@@ -80,6 +98,7 @@ class PandaPush(PandaReachAnalytic):
     goal_high = (0.15, 0.15, 0.02)
     object_size = 0.04
     model_path = MODEL_PATH  # the task's scene; a subclass names its own
+    table_type = Table  # the scene's table part; a subclass names its own
     reference_task = "PandaPush-v3"
     achieved_part = "object_position"
     frame_skip = 8  # MuJoCo steps of the model's 5 ms an env step (n_substeps: the arm's 2 ms)
@@ -92,6 +111,7 @@ class PandaPush(PandaReachAnalytic):
         m = self.mj_model
         self._object_qpos = int(m.jnt_qposadr[m.joint("object").id])
         self._object_dof = int(m.jnt_dofadr[m.joint("object").id])
+        self.table = self.table_type(m)
         hand = m.body("ee").id
         assert list(m.jnt_qposadr[:3]) == [0, 1, 2] and m.nuserdata == 2 * N_ARM
         # The hand's slides are decoupled (no rotation) and each sees the hand's whole
@@ -194,9 +214,19 @@ class PandaPush(PandaReachAnalytic):
         hand = hand.at[:, 2].max(FINGERTIPS)
         return jnp.concatenate([q, v]), hand
 
+    def _mocap_positions(self, qpos: jax.Array, goal: jax.Array) -> jax.Array:
+        """The mocap bodies' positions at rest (the table's: `Table.mocap_positions`)."""
+        return self.table.mocap_positions(qpos, goal)
+
     def _inputs(self, data: mjx.Data, target) -> mjx.Data:
-        """One MJX step's inputs toward its target: the hand's motor forces."""
-        return data.replace(ctrl=self._hand_forces(data.qpos, data.qvel, target))
+        """One MJX step's inputs toward its target: the table's (`Table.inputs`), then the
+        motors' forces."""
+        data = self.table.inputs(data)
+        return data.replace(ctrl=self._motor_forces(data.qpos, data.qvel, target))
+
+    def _motor_forces(self, qpos: jax.Array, qvel: jax.Array, target) -> jax.Array:
+        """The motors' forces (ctrl) toward this MJX step's target: the hand's."""
+        return self._hand_forces(qpos, qvel, target)
 
     def _hand_forces(self, qpos, qvel, target) -> jax.Array:
         """The hand's motor forces (3) that bring it onto `target` at this step's end."""

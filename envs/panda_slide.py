@@ -11,8 +11,10 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import mujoco
+from mujoco import mjx
 
-from envs.panda_push import PandaPush, _rotate
+from envs.panda_push import PandaPush, Table, _rotate
 
 MODEL_PATH = Path(__file__).parent / "assets" / "panda_slide.xml"
 # slide.py create_table(length=1.4, width=0.7, height=0.4, x_offset=-0.1): its top.
@@ -27,43 +29,30 @@ DAMPING_K1 = 0.04
 DAMPING_K2 = 0.04
 
 
-class PandaSlide(PandaPush):
-    """The Panda, gripper blocked closed, must slide a puck to a goal it cannot reach.
+class SlideTable(Table):
+    """panda-gym's slide table, as the table part of `PandaSlide`: its top a plane on a
+    mocap body that follows the puck (`_table_top`), and Bullet's base damping of the
+    puck as applied forces (`_damping`), both set before every MJX step."""
 
-    panda-gym 3.0.7 (envs/tasks/slide.py, envs/panda_tasks.py PandaSlideEnv): a
-    cylinder puck (radius 0.03, height 0.03, 1 kg, lateral friction 0.04) starts at
-    rest, upright, at (0, 0, 0.03) + U([-0.15, 0.15]^2 x {0}); the goal at (0, 0, 0.03)
-    + U([0.25, 0.55] x [-0.15, 0.15] x {0}); the arm at its neutral pose. The puck's
-    centre rests at z = 0.015 (its half height), so it starts 1.5 cm above the table
-    and drops, and the goal stays 1.5 cm above any puck at rest: success needs the
-    puck within sqrt(0.05^2 - 0.015^2) = 4.77 cm of the goal in xy. Table top: x in
-    [-0.8, 0.6], |y| <= 0.35; a puck whose centre leaves it falls to the floor (z =
-    -0.4). Observation (21) and control as PandaPush's. Episodes are 50 steps.
-    """
+    def __init__(self, model: mujoco.MjModel):
+        joint = model.joint("object").id
+        self._object_qpos = int(model.jnt_qposadr[joint])
+        self._object_dof = int(model.jnt_dofadr[joint])
+        self._object_body = model.body("object").id
+        self._object_mass = float(model.body_mass[self._object_body])
+        self._object_inertia = jnp.asarray(model.body_inertia[self._object_body])
+        self._nbody = model.nbody
 
-    goal_low = (0.25, -0.15, 0.03)
-    goal_high = (0.55, 0.15, 0.03)
-    object_size = 0.06  # slide.py: the puck's radius and height are object_size / 2
-    model_path = MODEL_PATH
-    reference_task = "PandaSlide-v3"
-
-    def __init__(self, control: str = "ee"):
-        super().__init__(control)
-        self._object_body = self.mj_model.body("object").id
-        self._object_mass = float(self.mj_model.body_mass[self._object_body])
-        self._object_inertia = jnp.asarray(self.mj_model.body_inertia[self._object_body])
-
-    def _mocap_positions(self, qpos: jax.Array, goal: jax.Array) -> jax.Array:
+    def mocap_positions(self, qpos: jax.Array, goal: jax.Array) -> jax.Array:
         """The goal's marker, and the plane under the puck (see `_table_top`)."""
         return jnp.stack([goal.astype(qpos.dtype), self._table_top(qpos)])
 
-    def _inputs(self, data, target):
+    def inputs(self, data: mjx.Data) -> mjx.Data:
         # the table plane moves before the collision stage sees it
-        data = data.replace(
+        return data.replace(
             xfrc_applied=self._damping(data.qpos, data.qvel),
             mocap_pos=data.mocap_pos.at[1].set(self._table_top(data.qpos)),
         )
-        return super()._inputs(data, target)
 
     def _table_top(self, qpos: jax.Array) -> jax.Array:
         """Where the puck's table plane lies (3): z = 0 while the puck's centre is over
@@ -88,5 +77,28 @@ class PandaSlide(PandaPush):
         speed, rate = jnp.linalg.norm(vel), jnp.linalg.norm(spin)
         force = -(DAMPING_K1 + DAMPING_K2 * speed) * self._object_mass * vel
         torque = _rotate(quat, -(DAMPING_K1 + DAMPING_K2 * rate) * self._object_inertia * spin)
-        applied = jnp.zeros((self.mj_model.nbody, 6), qpos.dtype)
+        applied = jnp.zeros((self._nbody, 6), qpos.dtype)
         return applied.at[self._object_body].set(jnp.concatenate([force, torque]))
+
+
+class PandaSlide(PandaPush):
+    """The Panda, gripper blocked closed, must slide a puck to a goal it cannot reach.
+
+    panda-gym 3.0.7 (envs/tasks/slide.py, envs/panda_tasks.py PandaSlideEnv): a
+    cylinder puck (radius 0.03, height 0.03, 1 kg, lateral friction 0.04) starts at
+    rest, upright, at (0, 0, 0.03) + U([-0.15, 0.15]^2 x {0}); the goal at (0, 0, 0.03)
+    + U([0.25, 0.55] x [-0.15, 0.15] x {0}); the arm at its neutral pose. The puck's
+    centre rests at z = 0.015 (its half height), so it starts 1.5 cm above the table
+    and drops, and the goal stays 1.5 cm above any puck at rest: success needs the
+    puck within sqrt(0.05^2 - 0.015^2) = 4.77 cm of the goal in xy. Table top: x in
+    [-0.8, 0.6], |y| <= 0.35; a puck whose centre leaves it falls to the floor (z =
+    -0.4). Observation (21) and control as PandaPush's; the table is `SlideTable`.
+    Episodes are 50 steps.
+    """
+
+    goal_low = (0.25, -0.15, 0.03)
+    goal_high = (0.55, 0.15, 0.03)
+    object_size = 0.06  # slide.py: the puck's radius and height are object_size / 2
+    model_path = MODEL_PATH
+    reference_task = "PandaSlide-v3"
+    table_type = SlideTable
