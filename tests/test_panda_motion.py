@@ -34,7 +34,7 @@ def motion():
     Panda: test_panda_analytic holds the MJX env to it step by step (3e-7 m), and an
     MJX program of these rollouts would compile for minutes on CI's two cores."""
     name = "panda-reach-analytic"
-    return name, measure_ours(make_env(name), Args(episodes=1000, panda_gym=False))
+    return name, measure_ours(make_env(name), Args(episodes=1000, panda_gym=False, scripted=False))
 
 
 def test_no_step_runs_away_and_nothing_is_nan(motion):

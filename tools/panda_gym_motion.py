@@ -62,6 +62,8 @@ class Args:
     """Of panda-gym's random episodes, how many to replay through ours, step by step."""
     panda_gym: bool = True
     """Measure panda-gym too (needs panda-gym and pybullet installed)."""
+    scripted: bool = True
+    """Measure (d), the scripted policy toward the goals (one more compiled rollout)."""
     seed: int = 0
     """Seed of the random actions (and of our goals, which do not change the motion)."""
     out_dir: Path | None = None
@@ -159,14 +161,16 @@ def measure_ours(env, args: Args) -> dict:
         return _ee_rollout(env, start, jnp.zeros((EPISODE_LENGTH, args.episodes, 3)), True)[1]
 
     ee, clearance, actions = (np.asarray(x, np.float64) for x in random())
-    return {
+    measured = {
         "saturated": saturated_summary(np.asarray(saturated(), np.float64)),
         "random": {**motion_summary(ee, actions), "fingers_below_table": below_table(clearance)},
-        "scripted_to_goal_box": {
+    }
+    if args.scripted:
+        measured["scripted_to_goal_box"] = {
             "episodes": args.episodes,
             "fingers_below_table": below_table(np.asarray(scripted(), np.float64)),
-        },
-    }
+        }
+    return measured
 
 
 def replay(env, record: dict) -> dict:
