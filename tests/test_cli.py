@@ -58,6 +58,7 @@ BAD_SWEEP_VALUES = [
     (["--memory-limit-gb", "nan"], "--memory-limit-gb must be > 0"),
     (["--memory-limit-gb", "-2"], "--memory-limit-gb must be > 0"),
     (["--name", ""], "--name is empty"),
+    (["--run-name", "mine"], "a sweep's is --name"),  # not silently ignored
     (["--keep-checkpoints", "0"], "--keep-checkpoints must be >= 1"),
     (["--seeds", "2", "--seed", str(2**32 - 1)], "--seed must be in [0, 2**32)"),
     (["--num-processes", "0"], "--num-processes must be >= 1"),

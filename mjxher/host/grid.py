@@ -90,6 +90,8 @@ def check_options(sweep: SweepConfig) -> None:
     """Raise `ConfigError` for a sweep's own option that cannot work (the runs' settings
     are TrainConfig.validate's)."""
     sweep.options.validate()
+    if sweep.options.run_name is not None:  # accepted by the shared options, used by no sweep
+        raise ConfigError("--run-name names a single run's directory; a sweep's is --name")
     if sweep.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {sweep.seeds}")
     if sweep.devices is not None and sweep.devices < 1:
