@@ -99,6 +99,11 @@ def _check(measured: float, reference: float, tolerance: float, what: str):
     )
 
 
+def _mean_ratio(ours, name: str, policy: str, measure: str) -> float:
+    """Our mean of a summary's `measure` over panda-gym's, for one task and policy."""
+    return ours(name)[policy][measure]["mean"] / theirs(name, policy)[measure]["mean"]
+
+
 SCRIPTED_SUCCESS_GAPS = {
     "panda-slide": "ours 90.0%, panda-gym 14.0%: " + SLIDE_SCRIPTED + "knocks the puck in "
     "13 of 20 episodes and a strike sends it 1-22% too far",
@@ -124,23 +129,20 @@ def test_scripted_success_within_5_points(ours, name):
 
 @pytest.mark.parametrize("name", tasks(SCRIPTED_TRAVEL_GAPS))
 def test_scripted_object_travel_within_10_percent(ours, name):
-    mine, reference = ours(name)["scripted"], theirs(name, "scripted")
-    ratio = mine["displacement"]["mean"] / reference["displacement"]["mean"]
-    _check(ratio, 1.0, TRAVEL_RATIO, "scripted mean object xy travel, ours over panda-gym's")
+    _check(_mean_ratio(ours, name, "scripted", "displacement"), 1.0, TRAVEL_RATIO,
+           "scripted mean object xy travel, ours over panda-gym's")  # fmt: skip
 
 
 @pytest.mark.parametrize("name", TASKS)
 def test_random_ee_motion_per_step_within_10_percent(ours, name):
-    mine, reference = ours(name)["random"], theirs(name, "random")
-    ratio = mine["ee_step"]["mean"] / reference["ee_step"]["mean"]
-    _check(ratio, 1.0, EE_STEP_RATIO, "random actions' mean ee step, ours over panda-gym's")
+    _check(_mean_ratio(ours, name, "random", "ee_step"), 1.0, EE_STEP_RATIO,
+           "random actions' mean ee step, ours over panda-gym's")  # fmt: skip
 
 
 @pytest.mark.parametrize("name", tasks(RANDOM_TRAVEL_GAPS))
 def test_random_object_travel_within_10_percent(ours, name):
-    mine, reference = ours(name)["random"], theirs(name, "random")
-    ratio = mine["displacement"]["mean"] / reference["displacement"]["mean"]
-    _check(ratio, 1.0, TRAVEL_RATIO, "random actions' mean object xy travel, ours over panda-gym's")
+    _check(_mean_ratio(ours, name, "random", "displacement"), 1.0, TRAVEL_RATIO,
+           "random actions' mean object xy travel, ours over panda-gym's")  # fmt: skip
 
 
 @pytest.mark.parametrize("name", TASKS)
